@@ -43,35 +43,23 @@ impl Mask {
 
     /// Number of set pixels.
     pub fn area(&self) -> u64 {
-        self.data.iter().map(|&b| u64::from(b != 0)).sum()
+        self.data.chunks(255).map(count_set).sum()
     }
 
     /// Box `[x0, y0, x1, y1]` (exclusive ends) of the set pixels, shifted by `offset` (pass
     /// `(-border, -border)` for a canvas mask to get image coordinates); None when empty.
     pub fn bbox(&self, offset: (i32, i32)) -> Option<[i32; 4]> {
-        let w = self.width as usize;
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0usize, 0usize);
-        for (y, row) in self.data.chunks_exact(w.max(1)).enumerate() {
-            // Scan from both ends of the row: a row's extent is all a box needs.
-            let Some(first) = row.iter().position(|&b| b != 0) else {
-                continue;
-            };
-            let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
-            x0 = x0.min(first);
-            x1 = x1.max(last + 1);
-            y0 = y0.min(y);
-            y1 = y + 1;
-        }
-        (x0 != usize::MAX).then(|| {
-            [
-                x0 as i32 + offset.0,
-                y0 as i32 + offset.1,
-                x1 as i32 + offset.0,
-                y1 as i32 + offset.1,
-            ]
-        })
+        self.area_and_bbox(offset).1
     }
 
+    /// [`Mask::area`] and [`Mask::bbox`] in one pass over the pixels.
+    pub fn area_and_bbox(&self, offset: (i32, i32)) -> (u64, Option<[i32; 4]>) {
+        let mut acc = BoxAcc::default();
+        for (y, row) in self.data.chunks_exact((self.width as usize).max(1)).enumerate() {
+            acc.add_row(y, row);
+        }
+        (acc.area, acc.bbox(offset))
+    }
     /// True when every set pixel of `other` is set here (same size required; false otherwise).
     pub fn contains(&self, other: &Mask) -> bool {
         self.width == other.width
@@ -108,28 +96,99 @@ impl Mask {
         out
     }
 
-    /// Sets every pixel set in `other` placed with its top-left corner at (x, y) here.
-    pub fn union_at(&mut self, other: &Mask, x: i64, y: i64) {
+    /// Sets every pixel set in `other` placed with its top-left corner at (x, y) here; returns
+    /// how many pixels were newly set.
+    pub fn union_at(&mut self, other: &Mask, x: i64, y: i64) -> u64 {
         // Row slices of the overlap, so the inner loop is a plain byte-wise OR.
         let x0 = x.max(0);
         let x1 = (x + other.width as i64).min(self.width as i64);
         if x1 <= x0 {
-            return;
+            return 0;
         }
         let (sw, ow) = (self.width as usize, other.width as usize);
+        let mut added = 0;
         for oy in 0..other.height as i64 {
             let ty = y + oy;
             if ty < 0 || ty >= self.height as i64 {
                 continue;
             }
+            let so = oy as usize * ow + (x0 - x) as usize;
+            let src = &other.data[so..so + (x1 - x0) as usize];
+            // Most rows of a visible mask are empty: skip them with a vectorisable test.
+            if src.chunks(255).map(count_set).sum::<u64>() == 0 {
+                continue;
+            }
             let dst =
                 &mut self.data[ty as usize * sw + x0 as usize..ty as usize * sw + x1 as usize];
-            let so = oy as usize * ow + (x0 - x) as usize;
-            let src = &other.data[so..so + dst.len()];
+            let mut n = 0u64;
             for (d, s) in dst.iter_mut().zip(src) {
-                *d |= u8::from(*s != 0);
+                let (dv, sv) = (*d != 0, *s != 0);
+                n += u64::from(sv && !dv);
+                *d = u8::from(dv || sv);
             }
+            added += n;
         }
+        added
+    }
+}
+
+/// Set bytes in a run of at most 255 bytes (an u8 accumulator cannot overflow), written without
+/// early exits so that it compiles to SIMD compares and adds.
+pub(crate) fn count_set(run: &[u8]) -> u64 {
+    debug_assert!(run.len() <= 255);
+    u64::from(run.iter().fold(0u8, |a, &b| a.wrapping_add(u8::from(b != 0))))
+}
+
+/// Running area and box of a mask fed row by row.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BoxAcc {
+    /// Set pixels so far.
+    pub area: u64,
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl Default for BoxAcc {
+    fn default() -> BoxAcc {
+        BoxAcc {
+            area: 0,
+            x0: usize::MAX,
+            y0: usize::MAX,
+            x1: 0,
+            y1: 0,
+        }
+    }
+}
+
+impl BoxAcc {
+    /// Adds row `y` (0/1 bytes).
+    pub fn add_row(&mut self, y: usize, row: &[u8]) {
+        let n: u64 = row.chunks(255).map(count_set).sum();
+        if n == 0 {
+            return;
+        }
+        self.area += n;
+        // Only rows with set pixels are searched for their ends.
+        let first = row.iter().position(|&b| b != 0).unwrap_or(0);
+        let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
+        self.x0 = self.x0.min(first);
+        self.x1 = self.x1.max(last + 1);
+        self.y0 = self.y0.min(y);
+        self.y1 = y + 1;
+    }
+
+    /// The box so far, shifted by `offset`.
+    pub fn bbox(&self, offset: (i32, i32)) -> Option<[i32; 4]> {
+        (self.area > 0).then(|| {
+            [
+                self.x0 as i32 + offset.0,
+                self.y0 as i32 + offset.1,
+                self.x1 as i32 + offset.0,
+                self.y1 as i32 + offset.1,
+            ]
+        })
     }
 }
 

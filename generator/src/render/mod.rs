@@ -11,16 +11,21 @@
 //! lives on the canvas (image + `border` on every side), boxes are in image pixel coordinates.
 pub mod bench;
 mod mask;
+mod pipelines;
+mod readback;
 pub mod sheet;
 #[cfg(test)]
 mod tests;
 
 pub use mask::Mask;
+use mask::BoxAcc;
+use pipelines::{FrameUniform, GpuMaterial, Pipelines, SURFACES};
+use readback::Slot;
 
 use crate::camera::CameraConfig;
 use crate::error::{Error, Result};
 use crate::pose::Pose;
-use crate::scene::{Scene, Surface, Vertex};
+use crate::scene::Scene;
 use glam::Mat4;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -85,56 +90,6 @@ const FULL_BATCH: usize = 8;
 const MASK_BATCH: usize = 32;
 /// Uniform slots: the larger of the two batch sizes.
 const UNIFORM_SLOTS: usize = MASK_BATCH;
-/// Readback rows must start on 256-byte boundaries.
-const ROW_ALIGN: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-
-/// Per-pose uniforms, laid out as the shader's `Frame` struct.
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct FrameUniform {
-    view_proj: [[f32; 4]; 4],
-    view_proj_canvas: [[f32; 4]; 4],
-    view: [[f32; 4]; 4],
-    eye: [f32; 4],
-    target_id: u32,
-    _pad: [u32; 3],
-}
-
-/// A material as the shader's storage buffer holds it (96 bytes, see `Material` in the shader).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuMaterial {
-    base: [f32; 4],
-    accent: [f32; 4],
-    weights: [f32; 4],
-    cell: [f32; 4],
-    shape: [f32; 4],
-    seed: [u32; 4],
-}
-
-/// Pattern parameters of a surface family: (weights [cell, waves, rings, grout], cell
-/// frequency per axis, wave frequency, wave smoothstep window).
-fn surface_params(s: Surface) -> ([f32; 4], [f32; 3], f32, [f32; 2]) {
-    match s {
-        // Faint smooth variation.
-        Surface::Paint => ([0.0, 0.12, 0.0, 0.0], [1.0; 3], 1.0, [0.0, 1.0]),
-        // Rings around local x, warped by the waves, a little speckle.
-        Surface::Wood => ([0.1, 0.0, 0.8, 0.0], [6.0; 3], 0.9, [0.0, 1.0]),
-        // Fine cell noise over a weave (high-frequency waves).
-        Surface::Fabric => ([0.35, 0.25, 0.0, 0.0], [12.0; 3], 25.0, [0.0, 1.0]),
-        // Soft blotches: thresholded waves.
-        Surface::Leather => ([0.0, 0.7, 0.0, 0.0], [1.0; 3], 1.5, [0.45, 0.75]),
-        // Streaks along local x: cells infinitely long in x.
-        Surface::Metal => ([0.6, 0.0, 0.0, 0.0], [0.0, 30.0, 30.0], 1.0, [0.0, 1.0]),
-        // Almost flat.
-        Surface::Plastic => ([0.0, 0.04, 0.0, 0.0], [1.0; 3], 1.0, [0.0, 1.0]),
-        // Grout lines, tiles slightly varied.
-        Surface::Tile => ([0.1, 0.0, 0.0, 1.0], [1.0; 3], 1.0, [0.0, 1.0]),
-        // Coarse cells plus fine speckle from fast waves.
-        Surface::Carpet => ([0.45, 0.25, 0.0, 0.0], [3.0; 3], 20.0, [0.0, 1.0]),
-    }
-}
-
 /// Gives every renderer a distinct number so a GpuScene is never used on another device.
 static NEXT_RENDERER: AtomicU64 = AtomicU64::new(1);
 
@@ -142,7 +97,12 @@ static NEXT_RENDERER: AtomicU64 = AtomicU64::new(1);
 pub struct GpuScene {
     renderer: u64,
     vertices: wgpu::Buffer,
+    /// Triangles in object order: an object's triangles are one range (the amodal pass).
     indices: wgpu::Buffer,
+    /// The same triangles grouped by surface family (the specialised shaded pipelines).
+    sorted: wgpu::Buffer,
+    /// Range `(first, count)` of each family of [`SURFACES`] in `sorted`.
+    surface_ranges: Vec<(u32, u32)>,
     index_count: u32,
     material_bg: wgpu::BindGroup,
     objects: HashMap<u32, (u32, u32)>,
@@ -188,25 +148,47 @@ pub struct TargetMasks {
 }
 
 impl TargetMasks {
-    fn new(id: u32, border: u32, visible: Mask, raw_amodal: Mask) -> TargetMasks {
+    /// Assembles the masks from the visible mask and the alone-drawn amodal pass, with their
+    /// areas and boxes already accumulated while they were read back (one pass over the pixels).
+    fn new(
+        id: u32,
+        border: u32,
+        visible: Mask,
+        vis: BoxAcc,
+        raw_amodal: Mask,
+        raw: BoxAcc,
+    ) -> TargetMasks {
         let mut amodal = raw_amodal;
-        let before = amodal.area();
-        amodal.union_at(&visible, border as i64, border as i64);
-        let amodal_area = amodal.area();
-        let visible_area = visible.area();
         let b = border as i32;
+        let amodal_fixups = if vis.area > 0 {
+            amodal.union_at(&visible, border as i64, border as i64)
+        } else {
+            0
+        };
+        let visible_box = vis.bbox((0, 0));
+        let amodal_box = match (raw.bbox((-b, -b)), visible_box) {
+            (Some(r), Some(v)) if amodal_fixups > 0 => Some([
+                r[0].min(v[0]),
+                r[1].min(v[1]),
+                r[2].max(v[2]),
+                r[3].max(v[3]),
+            ]),
+            (None, v) => v,
+            (r, _) => r,
+        };
+        let amodal_area = raw.area + amodal_fixups;
         TargetMasks {
             id,
             border,
-            visible_box: visible.bbox((0, 0)),
-            amodal_box: amodal.bbox((-b, -b)),
+            visible_box,
+            amodal_box,
             visibility: if amodal_area == 0 {
                 0.0
             } else {
-                visible_area as f32 / amodal_area as f32
+                vis.area as f32 / amodal_area as f32
             },
-            amodal_fixups: amodal_area - before,
-            visible_area,
+            amodal_fixups,
+            visible_area: vis.area,
             amodal_area,
             visible,
             amodal,
@@ -235,45 +217,21 @@ pub struct Frame {
 struct Targets {
     key: (u32, u32, u32),
     colour: wgpu::Texture,
-    id_depth: wgpu::Texture,
+    ids: wgpu::Texture,
+    depth_m: wgpu::Texture,
     _depth: wgpu::Texture,
     visible: wgpu::Texture,
     cover: wgpu::Texture,
-    views: [wgpu::TextureView; 5],
+    /// Views of colour, ids, metric depth, depth buffer, visible, cover.
+    views: [wgpu::TextureView; 6],
     readback: wgpu::Buffer,
 }
 
-/// Byte layout of one pose's slot in the readback buffer.
-#[derive(Clone, Copy)]
-struct Slot {
-    w: u32,
-    h: u32,
-    cw: u32,
-    ch: u32,
-}
-
-impl Slot {
-    fn pad(bytes: u32) -> u64 {
-        (bytes.div_ceil(ROW_ALIGN) * ROW_ALIGN) as u64
-    }
-    fn colour_size(&self) -> u64 {
-        Self::pad(self.w * 4) * self.h as u64
-    }
-    fn id_depth_size(&self) -> u64 {
-        Self::pad(self.w * 8) * self.h as u64
-    }
-    fn visible_size(&self) -> u64 {
-        Self::pad(self.w) * self.h as u64
-    }
-    fn cover_size(&self) -> u64 {
-        Self::pad(self.cw) * self.ch as u64
-    }
-    fn full_size(&self) -> u64 {
-        self.colour_size() + self.id_depth_size() + self.cover_size()
-    }
-    fn mask_size(&self) -> u64 {
-        self.visible_size() + self.cover_size()
-    }
+/// One draw of a render pass: a pipeline over an index range of one of the scene's buffers.
+struct Draw<'a> {
+    pipeline: &'a wgpu::RenderPipeline,
+    indices: &'a wgpu::Buffer,
+    range: (u32, u32),
 }
 
 /// A headless renderer owning one wgpu device.
@@ -282,14 +240,10 @@ pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
-    material_bgl: wgpu::BindGroupLayout,
+    pipelines: Pipelines,
     uniforms: wgpu::Buffer,
     uniform_stride: u64,
     uniform_bg: wgpu::BindGroup,
-    prepass: wgpu::RenderPipeline,
-    shaded: wgpu::RenderPipeline,
-    visible: wgpu::RenderPipeline,
-    cover: wgpu::RenderPipeline,
     targets: Option<Targets>,
     /// Validation errors reported by wgpu; turned into [`Error::Render`] instead of panics.
     errors: Arc<Mutex<Vec<String>>>,
@@ -390,7 +344,7 @@ impl Renderer {
         let limits = device.limits();
         if limits.max_storage_buffers_per_shader_stage == 0 {
             return Err(render_err(format!(
-                "{}: adapter has no storage buffers in fragment shaders",
+                "{}: adapter has no storage buffers in shaders",
                 info.name
             )));
         }
@@ -398,35 +352,7 @@ impl Renderer {
             .max(limits.min_uniform_buffer_offset_alignment as u64)
             .next_multiple_of(limits.min_uniform_buffer_offset_alignment as u64);
 
-        let frame_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("frame"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: wgpu::BufferSize::new(
-                        std::mem::size_of::<FrameUniform>() as u64
-                    ),
-                },
-                count: None,
-            }],
-        });
-        let material_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("materials"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                // Read per vertex (flat varyings), not per pixel.
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only: true },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
+        let pipelines = Pipelines::new(&device);
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frame uniforms"),
             size: uniform_stride * UNIFORM_SLOTS as u64,
@@ -435,7 +361,7 @@ impl Renderer {
         });
         let uniform_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),
-            layout: &frame_bgl,
+            layout: &pipelines.frame_bgl,
             entries: &[wgpu::BindGroupEntry {
                 binding: 0,
                 resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
@@ -445,134 +371,15 @@ impl Renderer {
                 }),
             }],
         });
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("evr shader"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
-        });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("evr"),
-            bind_group_layouts: &[Some(&frame_bgl), Some(&material_bgl)],
-            immediate_size: 0,
-        });
-        let attrs = wgpu::vertex_attr_array![
-            0 => Float32x3, 1 => Float32x3, 2 => Float32x3, 3 => Uint32, 4 => Uint32
-        ];
-        let vbl = wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<Vertex>() as u64,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &attrs,
-        };
-        let depth_state = wgpu::DepthStencilState {
-            format: wgpu::TextureFormat::Depth32Float,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
-            stencil: wgpu::StencilState::default(),
-            bias: wgpu::DepthBiasState::default(),
-        };
-        let target = |format| {
-            Some(wgpu::ColorTargetState {
-                format,
-                blend: None,
-                write_mask: wgpu::ColorWrites::ALL,
-            })
-        };
-        let pipeline = |label: &str,
-                        vs: &str,
-                        fs: &str,
-                        targets: &[Option<wgpu::ColorTargetState>],
-                        depth: Option<wgpu::DepthStencilState>,
-                        cull: Option<wgpu::Face>| {
-            let fragment = (!fs.is_empty()).then(|| wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some(fs),
-                compilation_options: Default::default(),
-                targets,
-            });
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&layout),
-                vertex: wgpu::VertexState {
-                    module: &shader,
-                    entry_point: Some(vs),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(vbl.clone())],
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    front_face: wgpu::FrontFace::Ccw,
-                    cull_mode: cull,
-                    ..Default::default()
-                },
-                depth_stencil: depth,
-                multisample: wgpu::MultisampleState::default(),
-                fragment,
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        // Scene geometry is closed with counter-clockwise front faces, so the full view culls
-        // back faces (half the rasterisation); the target drawn alone does not, so an object
-        // with a skipped face still has a hole-free silhouette.
-        // Shading dominates on lavapipe (the fragment shader runs on the CPU), so a depth-only
-        // pre-pass fills the depth buffer and the shaded pass runs each pixel's shader once
-        // (LessEqual against the pre-pass depths; the position is @invariant in the shader).
-        let prepass = pipeline(
-            "depth prepass",
-            "vs_image",
-            "",
-            &[],
-            Some(depth_state.clone()),
-            Some(wgpu::Face::Back),
-        );
-        let shaded = pipeline(
-            "shaded",
-            "vs_image",
-            "fs_shaded",
-            &[
-                target(wgpu::TextureFormat::Rgba8Unorm),
-                target(wgpu::TextureFormat::Rg32Uint),
-            ],
-            Some(wgpu::DepthStencilState {
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                ..depth_state.clone()
-            }),
-            Some(wgpu::Face::Back),
-        );
-        // LessEqual: at exact depth ties the later triangle wins, as in the pre-pass + shaded
-        // pair, so the mask-only path gives the same visible mask as full frames.
-        let visible = pipeline(
-            "visible",
-            "vs_image",
-            "fs_visible",
-            &[target(wgpu::TextureFormat::R8Uint)],
-            Some(wgpu::DepthStencilState {
-                depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                ..depth_state
-            }),
-            Some(wgpu::Face::Back),
-        );
-        let cover = pipeline(
-            "cover",
-            "vs_canvas",
-            "fs_cover",
-            &[target(wgpu::TextureFormat::R8Uint)],
-            None,
-            None,
-        );
         let r = Renderer {
             uid: NEXT_RENDERER.fetch_add(1, Ordering::Relaxed),
             device,
             queue,
             info,
-            material_bgl,
+            pipelines,
             uniforms,
             uniform_stride,
             uniform_bg,
-            prepass,
-            shaded,
-            visible,
-            cover,
             targets: None,
             errors,
         };
@@ -644,34 +451,46 @@ impl Renderer {
                 v.material
             )));
         }
-        let mut mats: Vec<GpuMaterial> = scene
-            .materials
-            .iter()
-            .map(|m| {
-                let (weights, cell, wave_freq, window) = surface_params(m.surface);
-                GpuMaterial {
-                    base: [m.base[0], m.base[1], m.base[2], m.scale],
-                    accent: [m.accent[0], m.accent[1], m.accent[2], wave_freq],
-                    weights,
-                    cell: [cell[0], cell[1], cell[2], 0.0],
-                    shape: [window[0], window[1], (m.seed & 1023) as f32 * 0.618, 0.0],
-                    seed: [m.seed, 0, 0, 0],
-                }
-            })
-            .collect();
+        if scene.indices.len() % 3 != 0 {
+            return Err(render_err(format!(
+                "{} indices is not a whole number of triangles",
+                scene.indices.len()
+            )));
+        }
+        let mut mats: Vec<GpuMaterial> = scene.materials.iter().map(GpuMaterial::of).collect();
+        // Triangles grouped by the surface family of their first vertex's material (a
+        // stable bucket sort, so the order within a family is the scene's).
+        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); SURFACES.len()];
+        for tri in scene.indices.chunks_exact(3) {
+            let m = scene.vertices[tri[0] as usize].material as usize;
+            let family = SURFACES
+                .iter()
+                .position(|&f| f == scene.materials[m].surface)
+                .unwrap_or(0);
+            buckets[family].extend_from_slice(tri);
+        }
+        let mut surface_ranges = Vec::with_capacity(SURFACES.len());
+        let mut sorted = Vec::with_capacity(scene.indices.len());
+        for b in &buckets {
+            surface_ranges.push((sorted.len() as u32, b.len() as u32));
+            sorted.extend_from_slice(b);
+        }
         // Zero-sized buffers are invalid: keep one dummy entry in empty scenes.
         if mats.is_empty() {
-            mats.push(GpuMaterial::zeroed_default());
+            mats.push(bytemuck::Zeroable::zeroed());
         }
         let vbytes: &[u8] = if scene.vertices.is_empty() {
             &[0u8; 48]
         } else {
             bytemuck::cast_slice(&scene.vertices)
         };
-        let ibytes: &[u8] = if scene.indices.is_empty() {
-            &[0u8; 4]
-        } else {
-            bytemuck::cast_slice(&scene.indices)
+        // Zero-sized buffers are invalid: an empty scene gets one dummy index.
+        let index_bytes = |v: &[u32]| -> Vec<u8> {
+            if v.is_empty() {
+                vec![0u8; 4]
+            } else {
+                bytemuck::cast_slice(v).to_vec()
+            }
         };
         let vertices = self
             .device
@@ -680,13 +499,16 @@ impl Renderer {
                 contents: vbytes,
                 usage: wgpu::BufferUsages::VERTEX,
             });
-        let indices = self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("indices"),
-                contents: ibytes,
-                usage: wgpu::BufferUsages::INDEX,
-            });
+        let index_buffer = |label, v: &[u32]| {
+            self.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: &index_bytes(v),
+                    usage: wgpu::BufferUsages::INDEX,
+                })
+        };
+        let indices = index_buffer("indices", &scene.indices);
+        let sorted = index_buffer("indices by surface", &sorted);
         let materials = self
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -696,7 +518,7 @@ impl Renderer {
             });
         let material_bg = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("materials"),
-            layout: &self.material_bgl,
+            layout: &self.pipelines.material_bgl,
             entries: &[wgpu::BindGroupEntry {
                 binding: 0,
                 resource: materials.as_entire_binding(),
@@ -707,6 +529,8 @@ impl Renderer {
             renderer: self.uid,
             vertices,
             indices,
+            sorted,
+            surface_ranges,
             index_count: scene.indices.len() as u32,
             material_bg,
             objects: scene
@@ -757,27 +581,19 @@ impl Renderer {
         };
         let src = wgpu::TextureUsages::COPY_SRC;
         let (w, h) = (cam.width, cam.height);
-        let colour = tex("colour", w, h, wgpu::TextureFormat::Rgba8Unorm, src);
-        let id_depth = tex("id+depth", w, h, wgpu::TextureFormat::Rg32Uint, src);
-        let depth = tex(
-            "depth",
-            w,
-            h,
-            wgpu::TextureFormat::Depth32Float,
-            wgpu::TextureUsages::empty(),
-        );
-        let visible = tex("visible", w, h, wgpu::TextureFormat::R8Uint, src);
-        let cover = tex(
-            "cover",
-            cam.canvas_width(),
-            cam.canvas_height(),
-            wgpu::TextureFormat::R8Uint,
-            src,
-        );
+        let colour = tex("colour", w, h, pipelines::COLOUR_FORMAT, src);
+        let ids = tex("ids", w, h, pipelines::ID_FORMAT, src);
+        let depth_m = tex("depth metres", w, h, pipelines::DEPTH_M_FORMAT, src);
+        let none = wgpu::TextureUsages::empty();
+        let depth = tex("depth", w, h, pipelines::DEPTH_FORMAT, none);
+        let visible = tex("visible", w, h, pipelines::MASK_FORMAT, src);
+        let (cw, ch) = (cam.canvas_width(), cam.canvas_height());
+        let cover = tex("cover", cw, ch, pipelines::MASK_FORMAT, src);
         let view = |t: &wgpu::Texture| t.create_view(&wgpu::TextureViewDescriptor::default());
         let views = [
             view(&colour),
-            view(&id_depth),
+            view(&ids),
+            view(&depth_m),
             view(&depth),
             view(&visible),
             view(&cover),
@@ -797,7 +613,8 @@ impl Renderer {
         self.targets = Some(Targets {
             key,
             colour,
-            id_depth,
+            ids,
+            depth_m,
             _depth: depth,
             visible,
             cover,
@@ -944,17 +761,15 @@ impl Renderer {
         );
     }
 
-    // One pass: every argument is a distinct piece of pass state, grouping them buys nothing.
-    #[allow(clippy::too_many_arguments)]
-    fn draw(
+    /// One render pass of pose `slot` over `draws`.
+    fn pass(
         &self,
         enc: &mut wgpu::CommandEncoder,
         gs: &GpuScene,
-        pipeline: &wgpu::RenderPipeline,
         colour: &[Option<wgpu::RenderPassColorAttachment<'_>>],
         depth: Option<(&wgpu::TextureView, wgpu::LoadOp<f32>, wgpu::StoreOp)>,
         slot: usize,
-        range: (u32, u32),
+        draws: &[Draw<'_>],
     ) {
         let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: None,
@@ -970,10 +785,6 @@ impl Renderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        if range.1 == 0 {
-            return;
-        }
-        pass.set_pipeline(pipeline);
         pass.set_bind_group(
             0,
             &self.uniform_bg,
@@ -981,24 +792,41 @@ impl Renderer {
         );
         pass.set_bind_group(1, &gs.material_bg, &[]);
         pass.set_vertex_buffer(0, gs.vertices.slice(..));
-        pass.set_index_buffer(gs.indices.slice(..), wgpu::IndexFormat::Uint32);
-        pass.draw_indexed(range.0..range.0 + range.1, 0, 0..1);
+        for d in draws.iter().filter(|d| d.range.1 > 0) {
+            pass.set_pipeline(d.pipeline);
+            pass.set_index_buffer(d.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(d.range.0..d.range.0 + d.range.1, 0, 0..1);
+        }
     }
 
-    fn attachment(view: &wgpu::TextureView) -> Option<wgpu::RenderPassColorAttachment<'_>> {
+    /// A colour attachment, cleared to zero or loaded (kept from the previous frame).
+    fn attachment(
+        view: &wgpu::TextureView,
+        clear: bool,
+    ) -> Option<wgpu::RenderPassColorAttachment<'_>> {
         Some(wgpu::RenderPassColorAttachment {
             view,
             depth_slice: None,
             resolve_target: None,
             ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                load: if clear {
+                    wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT)
+                } else {
+                    wgpu::LoadOp::Load
+                },
                 store: wgpu::StoreOp::Store,
             },
         })
     }
 
-    /// Submits the encoder, waits, and maps `bytes` of the readback buffer.
-    fn finish_and_map(&self, enc: wgpu::CommandEncoder, bytes: u64) -> Result<()> {
+    /// Submits the encoder, waits, maps `bytes` of the readback buffer, hands them to `read`
+    /// and unmaps.
+    fn submit_and_read(
+        &self,
+        enc: wgpu::CommandEncoder,
+        bytes: u64,
+        read: impl FnOnce(&[u8]),
+    ) -> Result<()> {
         let t = self
             .targets
             .as_ref()
@@ -1015,7 +843,30 @@ impl Renderer {
         self.check_errors("render")?;
         rx.recv()
             .map_err(|_| render_err("readback callback dropped"))?
-            .map_err(|e| render_err(format!("map readback: {e}")))
+            .map_err(|e| render_err(format!("map readback: {e}")))?;
+        {
+            let data = t
+                .readback
+                .get_mapped_range(0..bytes)
+                .map_err(|e| render_err(format!("mapped range: {e}")))?;
+            read(&data);
+        }
+        t.readback.unmap();
+        Ok(())
+    }
+
+    /// The whole scene's triangles, one specialised shaded pipeline per surface family.
+    fn shaded_draws<'a>(&'a self, gs: &'a GpuScene) -> Vec<Draw<'a>> {
+        self.pipelines
+            .shaded
+            .iter()
+            .zip(&gs.surface_ranges)
+            .map(|(pipeline, &range)| Draw {
+                pipeline,
+                indices: &gs.sorted,
+                range,
+            })
+            .collect()
     }
 
     fn render_chunk(
@@ -1026,12 +877,7 @@ impl Renderer {
         target: Option<(u32, (u32, u32))>,
         out: &mut [Frame],
     ) -> Result<()> {
-        let slot = Slot {
-            w: cam.width,
-            h: cam.height,
-            cw: cam.canvas_width(),
-            ch: cam.canvas_height(),
-        };
+        let slot = Slot::of(cam);
         let bytes = slot.full_size() * poses.len() as u64;
         self.ensure_targets(cam, bytes)?;
         self.write_uniforms(cam, poses, target.map_or(0, |t| t.0));
@@ -1042,117 +888,48 @@ impl Renderer {
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
+        let all = (0, gs.index_count);
+        let prepass = [Draw {
+            pipeline: &self.pipelines.prepass,
+            indices: &gs.sorted,
+            range: all,
+        }];
+        let shaded = self.shaded_draws(gs);
+        let plane = slot.plane_size();
+        let [colour, ids, depth_m, depth, _, cover] = &t.views;
         for k in 0..poses.len() {
             let base = k as u64 * slot.full_size();
-            self.draw(
-                &mut enc,
-                gs,
-                &self.prepass,
-                &[],
-                Some((&t.views[2], wgpu::LoadOp::Clear(1.0), wgpu::StoreOp::Store)),
-                k,
-                (0, gs.index_count),
-            );
-            // The depth buffer is only a test; metric depth goes to the id target.
-            self.draw(
-                &mut enc,
-                gs,
-                &self.shaded,
-                &[Self::attachment(&t.views[0]), Self::attachment(&t.views[1])],
-                Some((&t.views[2], wgpu::LoadOp::Load, wgpu::StoreOp::Discard)),
-                k,
-                (0, gs.index_count),
-            );
-            Self::copy_out(&mut enc, &t.colour, &t.readback, base, slot.w * 4);
-            Self::copy_out(
-                &mut enc,
-                &t.id_depth,
-                &t.readback,
-                base + slot.colour_size(),
-                slot.w * 8,
-            );
+            let clear = wgpu::LoadOp::Clear(1.0);
+            self.pass(&mut enc, gs, &[], Some((depth, clear, wgpu::StoreOp::Store)), k, &prepass);
+            // Only the id target is cleared: the unpacking blanks colour and depth wherever
+            // the id says nothing was drawn, which saves two full-frame clears per pose.
+            let targets = [
+                Self::attachment(colour, false),
+                Self::attachment(ids, true),
+                Self::attachment(depth_m, false),
+            ];
+            let load = wgpu::LoadOp::Load;
+            self.pass(&mut enc, gs, &targets, Some((depth, load, wgpu::StoreOp::Discard)), k, &shaded);
+            for (n, tex) in [&t.colour, &t.ids, &t.depth_m].into_iter().enumerate() {
+                Self::copy_out(&mut enc, tex, &t.readback, base + n as u64 * plane, slot.w * 4);
+            }
             if let Some((_, range)) = target {
-                self.draw(
-                    &mut enc,
-                    gs,
-                    &self.cover,
-                    &[Self::attachment(&t.views[4])],
-                    None,
-                    k,
+                let cover_draw = [Draw {
+                    pipeline: &self.pipelines.cover,
+                    indices: &gs.indices,
                     range,
-                );
-                Self::copy_out(
-                    &mut enc,
-                    &t.cover,
-                    &t.readback,
-                    base + slot.colour_size() + slot.id_depth_size(),
-                    slot.cw,
-                );
+                }];
+                self.pass(&mut enc, gs, &[Self::attachment(cover, true)], None, k, &cover_draw);
+                Self::copy_out(&mut enc, &t.cover, &t.readback, base + 3 * plane, slot.cw);
             }
         }
-        self.finish_and_map(enc, bytes)?;
-        let t = self
-            .targets
-            .as_ref()
-            .ok_or_else(|| render_err("no targets"))?;
-        {
-            let data = t
-                .readback
-                .get_mapped_range(0..bytes)
-                .map_err(|e| render_err(format!("mapped range: {e}")))?;
-            for (k, f) in out.iter_mut().enumerate().take(poses.len()) {
-                let base = (k as u64 * slot.full_size()) as usize;
-                let (w, h) = (slot.w as usize, slot.h as usize);
-                let n = w * h;
-                f.width = slot.w;
-                f.height = slot.h;
-                // Sized once, then filled row by row with plain slice loops (the per-pixel
-                // `push`/`extend` version was the largest cost on the CPU side).
-                f.rgb.resize(n * 3, 0);
-                let cpad = Slot::pad(slot.w * 4) as usize;
-                let colour = &data[base..base + slot.colour_size() as usize];
-                for (src, dst) in colour.chunks_exact(cpad).zip(f.rgb.chunks_exact_mut(w * 3)) {
-                    for (s, d) in src[..w * 4].chunks_exact(4).zip(dst.chunks_exact_mut(3)) {
-                        d.copy_from_slice(&s[..3]);
-                    }
-                }
-                f.ids.resize(n, 0);
-                f.depth.resize(n, 0.0);
-                let ipad = Slot::pad(slot.w * 8) as usize;
-                let ib = base + slot.colour_size() as usize;
-                let id_depth = &data[ib..ib + slot.id_depth_size() as usize];
-                for (y, src) in id_depth.chunks_exact(ipad).enumerate() {
-                    let ids = &mut f.ids[y * w..(y + 1) * w];
-                    let depth = &mut f.depth[y * w..(y + 1) * w];
-                    for ((s, i), d) in src[..w * 8].chunks_exact(8).zip(ids).zip(depth) {
-                        *i = u32::from_le_bytes([s[0], s[1], s[2], s[3]]);
-                        *d = f32::from_le_bytes([s[4], s[5], s[6], s[7]]);
-                    }
-                }
-                let old = f.target.take();
-                f.target = target.map(|(id, _)| {
-                    let (mut visible, mut amodal) = old
-                        .map(|t| (t.visible, t.amodal))
-                        .unwrap_or_else(|| (Mask::new(0, 0), Mask::new(0, 0)));
-                    visible.width = slot.w;
-                    visible.height = slot.h;
-                    visible.data.clear();
-                    visible
-                        .data
-                        .extend(f.ids.iter().map(|&x| u8::from(x == id)));
-                    let cb = ib + slot.id_depth_size() as usize;
-                    read_mask_into(
-                        &mut amodal,
-                        &data[cb..cb + slot.cover_size() as usize],
-                        slot.cw,
-                        slot.ch,
-                    );
-                    TargetMasks::new(id, cam.border, visible, amodal)
-                });
+        let border = cam.border;
+        self.submit_and_read(enc, bytes, |data| {
+            let size = slot.full_size() as usize;
+            for (f, chunk) in out.iter_mut().zip(data.chunks_exact(size)) {
+                readback::unpack_frame(chunk, &slot, target.map(|t| t.0), border, f);
             }
-        }
-        t.readback.unmap();
-        Ok(())
+        })
     }
 
     fn mask_chunk(
@@ -1164,12 +941,7 @@ impl Renderer {
         range: (u32, u32),
         out: &mut Vec<TargetMasks>,
     ) -> Result<()> {
-        let slot = Slot {
-            w: cam.width,
-            h: cam.height,
-            cw: cam.canvas_width(),
-            ch: cam.canvas_height(),
-        };
+        let slot = Slot::of(cam);
         let bytes = slot.mask_size() * poses.len() as u64;
         self.ensure_targets(cam, bytes)?;
         self.write_uniforms(cam, poses, target);
@@ -1180,89 +952,33 @@ impl Renderer {
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
+        // The surface-sorted buffer, as the full frames draw it, so depth ties resolve alike.
+        let visible_draw = [Draw {
+            pipeline: &self.pipelines.visible,
+            indices: &gs.sorted,
+            range: (0, gs.index_count),
+        }];
+        let cover_draw = [Draw {
+            pipeline: &self.pipelines.cover,
+            indices: &gs.indices,
+            range,
+        }];
+        let [_, _, _, depth, visible, cover] = &t.views;
         for k in 0..poses.len() {
             let base = k as u64 * slot.mask_size();
-            self.draw(
-                &mut enc,
-                gs,
-                &self.visible,
-                &[Self::attachment(&t.views[3])],
-                Some((
-                    &t.views[2],
-                    wgpu::LoadOp::Clear(1.0),
-                    wgpu::StoreOp::Discard,
-                )),
-                k,
-                (0, gs.index_count),
-            );
+            let clear = wgpu::LoadOp::Clear(1.0);
+            let depth = Some((depth, clear, wgpu::StoreOp::Discard));
+            self.pass(&mut enc, gs, &[Self::attachment(visible, true)], depth, k, &visible_draw);
             Self::copy_out(&mut enc, &t.visible, &t.readback, base, slot.w);
-            self.draw(
-                &mut enc,
-                gs,
-                &self.cover,
-                &[Self::attachment(&t.views[4])],
-                None,
-                k,
-                range,
-            );
-            Self::copy_out(
-                &mut enc,
-                &t.cover,
-                &t.readback,
-                base + slot.visible_size(),
-                slot.cw,
-            );
+            self.pass(&mut enc, gs, &[Self::attachment(cover, true)], None, k, &cover_draw);
+            Self::copy_out(&mut enc, &t.cover, &t.readback, base + slot.visible_size(), slot.cw);
         }
-        self.finish_and_map(enc, bytes)?;
-        let t = self
-            .targets
-            .as_ref()
-            .ok_or_else(|| render_err("no targets"))?;
-        {
-            let data = t
-                .readback
-                .get_mapped_range(0..bytes)
-                .map_err(|e| render_err(format!("mapped range: {e}")))?;
-            for k in 0..poses.len() {
-                let base = (k as u64 * slot.mask_size()) as usize;
-                let visible = read_mask(
-                    &data[base..base + slot.visible_size() as usize],
-                    slot.w,
-                    slot.h,
-                );
-                let cb = base + slot.visible_size() as usize;
-                let amodal =
-                    read_mask(&data[cb..cb + slot.cover_size() as usize], slot.cw, slot.ch);
-                out.push(TargetMasks::new(target, cam.border, visible, amodal));
+        let border = cam.border;
+        self.submit_and_read(enc, bytes, |data| {
+            let size = slot.mask_size() as usize;
+            for chunk in data.chunks_exact(size).take(poses.len()) {
+                out.push(readback::unpack_masks(chunk, &slot, target, border));
             }
-        }
-        t.readback.unmap();
-        Ok(())
-    }
-}
-
-/// Strips the 256-byte row padding of an R8 readback into a [`Mask`].
-fn read_mask(data: &[u8], w: u32, h: u32) -> Mask {
-    let mut m = Mask::new(0, 0);
-    read_mask_into(&mut m, data, w, h);
-    m
-}
-
-/// [`read_mask`] into an existing mask, reusing its buffer.
-fn read_mask_into(m: &mut Mask, data: &[u8], w: u32, h: u32) {
-    let pad = Slot::pad(w) as usize;
-    m.width = w;
-    m.height = h;
-    m.data.clear();
-    m.data.reserve(w as usize * h as usize);
-    for row in data.chunks_exact(pad).take(h as usize) {
-        m.data
-            .extend(row[..w as usize].iter().map(|&b| u8::from(b != 0)));
-    }
-}
-
-impl GpuMaterial {
-    fn zeroed_default() -> GpuMaterial {
-        bytemuck::Zeroable::zeroed()
+        })
     }
 }

@@ -1,0 +1,229 @@
+//! Layout of the readback buffer and its conversion into [`Frame`]s and [`Mask`]s.
+//!
+//! This runs once per frame on the same cores that rasterise (lavapipe), so every plane is
+//! converted in one pass of plain slice loops the compiler vectorises, into buffers reused
+//! from the previous frame.
+use super::mask::BoxAcc;
+use super::{Frame, Mask, TargetMasks};
+use crate::scene::ID_NONE;
+
+/// Readback rows must start on 256-byte boundaries.
+const ROW_ALIGN: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+
+/// Byte layout of one pose's slot in the readback buffer: for full frames the colour, id and
+/// depth planes then the cover (amodal) plane; for masks the visible then the cover plane.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Slot {
+    /// Image width.
+    pub w: u32,
+    /// Image height.
+    pub h: u32,
+    /// Canvas width.
+    pub cw: u32,
+    /// Canvas height.
+    pub ch: u32,
+}
+
+impl Slot {
+    /// The slot of a camera's image and canvas.
+    pub fn of(cam: &crate::camera::CameraConfig) -> Slot {
+        Slot {
+            w: cam.width,
+            h: cam.height,
+            cw: cam.canvas_width(),
+            ch: cam.canvas_height(),
+        }
+    }
+    /// Bytes of a readback row of `bytes` payload.
+    pub fn pad(bytes: u32) -> u64 {
+        (bytes.div_ceil(ROW_ALIGN) * ROW_ALIGN) as u64
+    }
+    /// One image plane of 4-byte texels (colour, ids, depth).
+    pub fn plane_size(&self) -> u64 {
+        Self::pad(self.w * 4) * self.h as u64
+    }
+    /// The visible-mask plane (1 byte per pixel).
+    pub fn visible_size(&self) -> u64 {
+        Self::pad(self.w) * self.h as u64
+    }
+    /// The cover plane on the canvas (1 byte per pixel).
+    pub fn cover_size(&self) -> u64 {
+        Self::pad(self.cw) * self.ch as u64
+    }
+    /// A full frame: three image planes and the cover.
+    pub fn full_size(&self) -> u64 {
+        3 * self.plane_size() + self.cover_size()
+    }
+    /// The mask-only path: visible and cover.
+    pub fn mask_size(&self) -> u64 {
+        self.visible_size() + self.cover_size()
+    }
+}
+
+/// Unpacks one pose's full-frame slot into `f`, reusing its buffers. Pixels with no geometry
+/// (id [`ID_NONE`]) get black RGB and depth 0 here: the colour and depth targets are not
+/// cleared between frames, only the id target is.
+pub(super) fn unpack_frame(
+    data: &[u8],
+    slot: &Slot,
+    target: Option<u32>,
+    border: u32,
+    f: &mut Frame,
+) {
+    let (w, h) = (slot.w as usize, slot.h as usize);
+    let n = w * h;
+    f.width = slot.w;
+    f.height = slot.h;
+    let pad = Slot::pad(slot.w * 4) as usize;
+    let plane = slot.plane_size() as usize;
+    let (colour, rest) = data.split_at(plane);
+    let (ids, rest) = rest.split_at(plane);
+    let (depth, cover) = rest.split_at(plane);
+    f.rgb.resize(n * 3, 0);
+    f.ids.resize(n, 0);
+    f.depth.resize(n, 0.0);
+    for y in 0..h {
+        let at = y * pad..y * pad + w * 4;
+        let rgb = &mut f.rgb[y * w * 3..(y + 1) * w * 3];
+        let id_row = &mut f.ids[y * w..(y + 1) * w];
+        let depth_row = &mut f.depth[y * w..(y + 1) * w];
+        rgba_to_rgb(&colour[at.clone()], rgb);
+        copy_words(&ids[at.clone()], id_row, u32::from_le_bytes);
+        copy_words(&depth[at], depth_row, f32::from_le_bytes);
+        // Background is rare (a view through a gap to the outside, or the near plane): find
+        // rows with any with a vectorisable test, then clear those pixels.
+        if id_row.iter().fold(false, |a, &i| a | (i == ID_NONE)) {
+            for ((i, c), d) in id_row.iter().zip(rgb.chunks_exact_mut(3)).zip(depth_row) {
+                if *i == ID_NONE {
+                    c.fill(0);
+                    *d = 0.0;
+                }
+            }
+        }
+    }
+    let old = f.target.take();
+    f.target = target.map(|id| {
+        let (mut visible, mut amodal) = old
+            .map(|t| (t.visible, t.amodal))
+            .unwrap_or_else(|| (Mask::new(0, 0), Mask::new(0, 0)));
+        visible.width = slot.w;
+        visible.height = slot.h;
+        visible.data.resize(n, 0);
+        let mut vis = BoxAcc::default();
+        for (y, (row, ids)) in visible
+            .data
+            .chunks_exact_mut(w)
+            .zip(f.ids.chunks_exact(w))
+            .enumerate()
+        {
+            for (m, &i) in row.iter_mut().zip(ids) {
+                *m = u8::from(i == id);
+            }
+            vis.add_row(y, row);
+        }
+        let raw = read_mask_into(&mut amodal, cover, slot.cw, slot.ch);
+        TargetMasks::new(id, border, visible, vis, amodal, raw)
+    });
+}
+
+/// One pose's mask-only slot → its [`TargetMasks`].
+pub(super) fn unpack_masks(data: &[u8], slot: &Slot, target: u32, border: u32) -> TargetMasks {
+    let (visible_plane, cover) = data.split_at(slot.visible_size() as usize);
+    let mut visible = Mask::new(0, 0);
+    let vis = read_mask_into(&mut visible, visible_plane, slot.w, slot.h);
+    let mut amodal = Mask::new(0, 0);
+    let raw = read_mask_into(&mut amodal, cover, slot.cw, slot.ch);
+    TargetMasks::new(target, border, visible, vis, amodal, raw)
+}
+
+/// RGBA8 row → RGB8 row (`dst.len() / 3` pixels).
+fn rgba_to_rgb(src: &[u8], dst: &mut [u8]) {
+    // Four pixels at a time, so the inner copy is a fixed 16 → 12 byte shuffle.
+    let mut s = src.chunks_exact(16);
+    let mut d = dst.chunks_exact_mut(12);
+    for (s, d) in (&mut s).zip(&mut d) {
+        d[0..3].copy_from_slice(&s[0..3]);
+        d[3..6].copy_from_slice(&s[4..7]);
+        d[6..9].copy_from_slice(&s[8..11]);
+        d[9..12].copy_from_slice(&s[12..15]);
+    }
+    for (s, d) in s
+        .remainder()
+        .chunks_exact(4)
+        .zip(d.into_remainder().chunks_exact_mut(3))
+    {
+        d.copy_from_slice(&s[..3]);
+    }
+}
+
+/// Little-endian 4-byte words → values (`dst.len()` of them).
+fn copy_words<T: Copy + bytemuck::Pod>(src: &[u8], dst: &mut [T], decode: fn([u8; 4]) -> T) {
+    if cfg!(target_endian = "little") {
+        // Same bytes: a plain copy (the mapped buffer need not be aligned for `T`).
+        let n = dst.len() * 4;
+        bytemuck::cast_slice_mut::<T, u8>(dst).copy_from_slice(&src[..n]);
+    } else {
+        for (s, d) in src.chunks_exact(4).zip(dst) {
+            *d = decode([s[0], s[1], s[2], s[3]]);
+        }
+    }
+}
+
+/// Strips the row padding of an R8 readback into `m` (reusing its buffer) and returns its area
+/// and box, accumulated in the same pass.
+pub(super) fn read_mask_into(m: &mut Mask, data: &[u8], w: u32, h: u32) -> BoxAcc {
+    let pad = Slot::pad(w) as usize;
+    let wu = w as usize;
+    m.width = w;
+    m.height = h;
+    m.data.resize(wu * h as usize, 0);
+    let mut acc = BoxAcc::default();
+    for (y, (src, dst)) in data
+        .chunks_exact(pad)
+        .zip(m.data.chunks_exact_mut(wu.max(1)))
+        .enumerate()
+        .take(h as usize)
+    {
+        // The shaders write exactly 0 or 1, so this is a plain copy.
+        dst.copy_from_slice(&src[..wu]);
+        acc.add_row(y, dst);
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::mask::count_set;
+    use super::*;
+
+    #[test]
+    fn rgba_rows_and_words_convert() {
+        let src: Vec<u8> = (0..4 * 7).map(|i| i as u8).collect();
+        let mut dst = vec![0u8; 3 * 7];
+        rgba_to_rgb(&src, &mut dst);
+        let want: Vec<u8> = (0..7)
+            .flat_map(|p| [4 * p as u8, 4 * p as u8 + 1, 4 * p as u8 + 2])
+            .collect();
+        assert_eq!(dst, want);
+        let words: Vec<u8> = [7u32, 1 << 31].iter().flat_map(|w| w.to_le_bytes()).collect();
+        let mut out = [0u32; 2];
+        copy_words(&words, &mut out, u32::from_le_bytes);
+        assert_eq!(out, [7, 1 << 31]);
+        assert_eq!(count_set(&[0, 1, 1, 0, 2]), 3);
+    }
+
+    #[test]
+    fn mask_rows_lose_their_padding_and_give_area_and_box() {
+        let (w, h) = (3u32, 2u32);
+        let pad = Slot::pad(w) as usize;
+        let mut data = vec![0u8; pad * h as usize];
+        data[1] = 1;
+        data[pad + 2] = 1;
+        data[pad + 5] = 1; // in the padding: ignored
+        let mut m = Mask::new(0, 0);
+        let acc = read_mask_into(&mut m, &data, w, h);
+        assert_eq!(m.data, vec![0, 1, 0, 0, 0, 1]);
+        assert_eq!(acc.area, 2);
+        assert_eq!(acc.bbox((0, 0)), Some([1, 0, 3, 2]));
+    }
+}
