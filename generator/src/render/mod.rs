@@ -337,7 +337,18 @@ impl Renderer {
             let sink = errors.clone();
             device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
                 if let Ok(mut v) = sink.lock() {
-                    v.push(e.to_string());
+                    // wgpu's Display is only "Validation Error": the cause is in the description.
+                    let msg = match &e {
+                        wgpu::Error::Validation { description, .. }
+                        | wgpu::Error::Internal { description, .. } => description
+                            .lines()
+                            .map(str::trim)
+                            .filter(|l| !l.is_empty())
+                            .collect::<Vec<_>>()
+                            .join(": "),
+                        other => other.to_string(),
+                    };
+                    v.push(msg);
                 }
             }));
         }

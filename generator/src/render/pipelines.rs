@@ -122,8 +122,9 @@ pub(super) const SURFACES: [Surface; 8] = [
 pub(super) const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Instance-id target.
 pub(super) const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
-/// Metric depth target (metres along the view axis).
-pub(super) const DEPTH_M_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
+/// Metric depth target: metres along the view axis as f32 bits (GL ES cannot render to
+/// R32Float without an extension).
+pub(super) const DEPTH_M_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
 /// Mask targets (visible and amodal cover): 0 or 1 per pixel.
 pub(super) const MASK_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Uint;
 /// The depth buffer.

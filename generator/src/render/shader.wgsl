@@ -1,6 +1,6 @@
 // Scene shader: two vertex stages (image, canvas), three fragment entry points (shaded frame,
 // visible mask of the target, amodal coverage). The shaded frame writes colour, instance id and
-// depth in metres along the view axis to three targets.
+// depth in metres along the view axis (as f32 bits) to three targets.
 
 struct Frame {
     view_proj: mat4x4<f32>,
@@ -148,7 +148,7 @@ fn pattern(m: VOut) -> f32 {
 struct ShadedOut {
     @location(0) colour: vec4<f32>,
     @location(1) id: u32,
-    @location(2) depth: f32,
+    @location(2) depth: u32,
 };
 
 @fragment
@@ -161,7 +161,7 @@ fn fs_shaded(v: VOut) -> ShadedOut {
     var o: ShadedOut;
     o.colour = vec4<f32>(c, 1.0);
     o.id = v.id;
-    o.depth = v.depth;
+    o.depth = bitcast<u32>(v.depth);
     return o;
 }
 
