@@ -899,19 +899,12 @@ impl Renderer {
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
-        let all = (0, gs.index_count);
-        let prepass = [Draw {
-            pipeline: &self.pipelines.prepass,
-            indices: &gs.sorted,
-            range: all,
-        }];
         let shaded = self.shaded_draws(gs);
         let plane = slot.plane_size();
         let [colour, ids, depth_m, depth, _, cover] = &t.views;
         for k in 0..poses.len() {
             let base = k as u64 * slot.full_size();
             let clear = wgpu::LoadOp::Clear(1.0);
-            self.pass(&mut enc, gs, &[], Some((depth, clear, wgpu::StoreOp::Store)), k, &prepass);
             // Only the id target is cleared: the unpacking blanks colour and depth wherever
             // the id says nothing was drawn, which saves two full-frame clears per pose.
             let targets = [
@@ -919,8 +912,8 @@ impl Renderer {
                 Self::attachment(ids, true),
                 Self::attachment(depth_m, false),
             ];
-            let load = wgpu::LoadOp::Load;
-            self.pass(&mut enc, gs, &targets, Some((depth, load, wgpu::StoreOp::Discard)), k, &shaded);
+            let depth = Some((depth, clear, wgpu::StoreOp::Discard));
+            self.pass(&mut enc, gs, &targets, depth, k, &shaded);
             for (n, tex) in [&t.colour, &t.ids, &t.depth_m].into_iter().enumerate() {
                 Self::copy_out(&mut enc, tex, &t.readback, base + n as u64 * plane, slot.w * 4);
             }

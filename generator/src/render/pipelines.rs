@@ -136,9 +136,7 @@ pub(super) struct Pipelines {
     pub frame_bgl: wgpu::BindGroupLayout,
     /// A scene's material storage buffer.
     pub material_bgl: wgpu::BindGroupLayout,
-    /// Depth only, back faces culled.
-    pub prepass: wgpu::RenderPipeline,
-    /// Shaded frame (colour, id, metric depth) per surface family, against the pre-pass depth.
+    /// Shaded frame (colour, id, metric depth) per surface family, back faces culled.
     pub shaded: Vec<wgpu::RenderPipeline>,
     /// Visible mask of the target with its own depth test (mask-only path).
     pub visible: wgpu::RenderPipeline,
@@ -211,11 +209,12 @@ impl Pipelines {
         };
         let pipeline = |label: &str,
                         vs: &str,
-                        fs: Option<(&str, &[(&str, f64)])>,
+                        fs: (&str, &[(&str, f64)]),
                         targets: &[Option<wgpu::ColorTargetState>],
                         depth: Option<wgpu::DepthStencilState>,
                         cull: Option<wgpu::Face>| {
-            let fragment = fs.map(|(entry, constants)| wgpu::FragmentState {
+            let (entry, constants) = fs;
+            let fragment = Some(wgpu::FragmentState {
                 module: &shader,
                 entry_point: Some(entry),
                 compilation_options: wgpu::PipelineCompilationOptions {
@@ -246,42 +245,41 @@ impl Pipelines {
                 cache: None,
             })
         };
-        use wgpu::CompareFunction::{Less, LessEqual};
         // Scene geometry is closed with counter-clockwise front faces, so the full view culls
         // back faces (half the rasterisation); the target drawn alone does not, so an object
         // with a skipped face still has a hole-free silhouette.
-        // A depth-only pre-pass fills the depth buffer and the shaded pass runs each pixel's
-        // shader once (LessEqual against the pre-pass depths; the position is @invariant).
+        // No depth pre-pass: with the specialised shaders, rasterising the scene twice cost more
+        // on lavapipe than the overdraw it saved (measured in docs/benchmarks.md).
         let back = Some(wgpu::Face::Back);
-        let prepass = pipeline("depth prepass", "vs_image", None, &[], Some(depth_state(true, Less)), back);
+        let less = || Some(depth_state(true, wgpu::CompareFunction::Less));
         let shaded = SURFACES
             .iter()
             .map(|&s| {
                 pipeline(
                     "shaded",
                     "vs_image",
-                    Some(("fs_shaded", &SurfacePattern::of(s).constants())),
+                    ("fs_shaded", &SurfacePattern::of(s).constants()),
                     &[target(COLOUR_FORMAT), target(ID_FORMAT), target(DEPTH_M_FORMAT)],
-                    Some(depth_state(false, LessEqual)),
+                    less(),
                     back,
                 )
             })
             .collect();
-        // LessEqual: at exact depth ties the later triangle wins, as in the pre-pass + shaded
-        // pair, so the mask-only path gives the same visible mask as full frames (both draw
-        // the surface-sorted index buffer).
+        // The same depth test over the same surface-sorted triangles as the shaded pass, so at
+        // exact depth ties the same (first) triangle wins and the mask-only path gives the
+        // visible mask of the full frames.
         let visible = pipeline(
             "visible",
             "vs_image",
-            Some(("fs_visible", &[])),
+            ("fs_visible", &[]),
             &[target(MASK_FORMAT)],
-            Some(depth_state(true, LessEqual)),
+            less(),
             back,
         );
         let cover = pipeline(
             "cover",
             "vs_canvas",
-            Some(("fs_cover", &[])),
+            ("fs_cover", &[]),
             &[target(MASK_FORMAT)],
             None,
             None,
@@ -289,7 +287,6 @@ impl Pipelines {
         Pipelines {
             frame_bgl,
             material_bgl,
-            prepass,
             shaded,
             visible,
             cover,

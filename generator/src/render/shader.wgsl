@@ -53,8 +53,7 @@ struct VIn {
 // runs on the CPU, and a storage-buffer gather plus lighting per pixel cost more than the
 // pattern. Lambert on flat faces is constant per face, so per-vertex lighting is exact.
 struct VOut {
-    // Invariant: the depth pre-pass and the shaded pass must compute bit-identical depths.
-    @builtin(position) @invariant clip: vec4<f32>,
+    @builtin(position) clip: vec4<f32>,
     // Solid-texture point: local coordinate × pattern scale.
     @location(0) p: vec3<f32>,
     @location(1) depth: f32,
