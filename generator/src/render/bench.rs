@@ -89,7 +89,7 @@ pub fn bench(
                     // holding every frame (~7 MB each at 800×640) would measure page zeroing.
                     let mut frames = 0;
                     let mut out = Vec::new();
-                    for batch in chunk.chunks(super::FULL_BATCH) {
+                    for batch in chunk.chunks(r.full_batch()) {
                         r.render_batch_into(&gs, cam, batch, target, &mut out)?;
                         frames += out.len();
                     }

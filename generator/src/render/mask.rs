@@ -55,7 +55,11 @@ impl Mask {
     /// [`Mask::area`] and [`Mask::bbox`] in one pass over the pixels.
     pub fn area_and_bbox(&self, offset: (i32, i32)) -> (u64, Option<[i32; 4]>) {
         let mut acc = BoxAcc::default();
-        for (y, row) in self.data.chunks_exact((self.width as usize).max(1)).enumerate() {
+        for (y, row) in self
+            .data
+            .chunks_exact((self.width as usize).max(1))
+            .enumerate()
+        {
             acc.add_row(y, row);
         }
         (acc.area, acc.bbox(offset))
@@ -136,7 +140,10 @@ impl Mask {
 /// early exits so that it compiles to SIMD compares and adds.
 pub(crate) fn count_set(run: &[u8]) -> u64 {
     debug_assert!(run.len() <= 255);
-    u64::from(run.iter().fold(0u8, |a, &b| a.wrapping_add(u8::from(b != 0))))
+    u64::from(
+        run.iter()
+            .fold(0u8, |a, &b| a.wrapping_add(u8::from(b != 0))),
+    )
 }
 
 /// Running area and box of a mask fed row by row.

@@ -17,8 +17,8 @@ pub mod sheet;
 #[cfg(test)]
 mod tests;
 
-pub use mask::Mask;
 use mask::BoxAcc;
+pub use mask::Mask;
 use pipelines::{FrameUniform, GpuMaterial, Pipelines, SURFACES};
 use readback::Slot;
 
@@ -83,12 +83,16 @@ pub struct RendererOptions {
     pub adapter_filter: Option<String>,
 }
 
-/// Poses per submission for full frames (RGB + ids + depth): bounds the readback buffer
-/// (~7 MB a frame at 800×640) while amortising the submit/map round trip.
+/// Poses per submission for full frames (RGB + ids + depth) on a real GPU: amortises the
+/// submit/map round trip (~7 MB of readback a frame at 800×640).
 const FULL_BATCH: usize = 8;
-/// Poses per submission on the mask-only path (~1.3 MB a pose at 800×640).
+/// Poses per submission on the mask-only path on a real GPU (~1.3 MB a pose at 800×640).
 const MASK_BATCH: usize = 32;
-/// Uniform slots: the larger of the two batch sizes.
+/// Full frames per submission on a CPU adapter (lavapipe / llvmpipe): the round trip costs
+/// next to nothing there, and unpacking a frame while its readback is still in cache beats
+/// batching (172 vs 163 frames/s at paper size, docs/benchmarks.md). Masks keep their batch:
+/// 1 or 32 measured alike.
+const CPU_FULL_BATCH: usize = 1;
 const UNIFORM_SLOTS: usize = MASK_BATCH;
 /// Gives every renderer a distinct number so a GpuScene is never used on another device.
 static NEXT_RENDERER: AtomicU64 = AtomicU64::new(1);
@@ -244,6 +248,8 @@ pub struct Renderer {
     uniforms: wgpu::Buffer,
     uniform_stride: u64,
     uniform_bg: wgpu::BindGroup,
+    /// Poses per submission: full frames, masks.
+    batch: (usize, usize),
     targets: Option<Targets>,
     /// Validation errors reported by wgpu; turned into [`Error::Render`] instead of panics.
     errors: Arc<Mutex<Vec<String>>>,
@@ -364,6 +370,7 @@ impl Renderer {
             .next_multiple_of(limits.min_uniform_buffer_offset_alignment as u64);
 
         let pipelines = Pipelines::new(&device);
+        let info_is_cpu = info.device_type == wgpu::DeviceType::Cpu;
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frame uniforms"),
             size: uniform_stride * UNIFORM_SLOTS as u64,
@@ -391,6 +398,11 @@ impl Renderer {
             uniforms,
             uniform_stride,
             uniform_bg,
+            batch: if info_is_cpu {
+                (CPU_FULL_BATCH, MASK_BATCH)
+            } else {
+                (FULL_BATCH, MASK_BATCH)
+            },
             targets: None,
             errors,
         };
@@ -406,6 +418,12 @@ impl Renderer {
             i.name, i.backend, i.device_type, i.driver, i.driver_info
         )
         .replace(" )", ")")
+    }
+
+    /// Poses per queue submission for full frames on this adapter: callers that render in
+    /// pieces (the generator, the benchmark) hand over this many at a time.
+    pub fn full_batch(&self) -> usize {
+        self.batch.0
     }
 
     /// The adapter's name alone.
@@ -680,7 +698,7 @@ impl Renderer {
         v.pop().ok_or_else(|| render_err("empty batch"))
     }
 
-    /// Renders several poses of one scene, [`FULL_BATCH`] per queue submission.
+    /// Renders several poses of one scene, [`Renderer::full_batch`] per queue submission.
     pub fn render_batch(
         &mut self,
         gs: &GpuScene,
@@ -707,8 +725,9 @@ impl Renderer {
         self.check_scene(gs)?;
         let range = target.map(|t| Self::target_range(gs, t)).transpose()?;
         out.resize_with(poses.len(), Frame::default);
-        for (k, chunk) in poses.chunks(FULL_BATCH).enumerate() {
-            let start = k * FULL_BATCH;
+        let n = self.batch.0;
+        for (k, chunk) in poses.chunks(n).enumerate() {
+            let start = k * n;
             let frames = &mut out[start..start + chunk.len()];
             self.render_chunk(gs, cam, chunk, target.zip(range), frames)?;
         }
@@ -728,7 +747,7 @@ impl Renderer {
         v.pop().ok_or_else(|| render_err("empty batch"))
     }
 
-    /// [`Renderer::target_masks`] for many poses, [`MASK_BATCH`] per queue submission.
+    /// [`Renderer::target_masks`] for many poses, in batches per queue submission.
     pub fn target_masks_batch(
         &mut self,
         gs: &GpuScene,
@@ -739,7 +758,7 @@ impl Renderer {
         self.check_scene(gs)?;
         let range = Self::target_range(gs, target)?;
         let mut out = Vec::with_capacity(poses.len());
-        for chunk in poses.chunks(MASK_BATCH) {
+        for chunk in poses.chunks(self.batch.1) {
             self.mask_chunk(gs, cam, chunk, target, range, &mut out)?;
         }
         Ok(out)
@@ -915,7 +934,13 @@ impl Renderer {
             let depth = Some((depth, clear, wgpu::StoreOp::Discard));
             self.pass(&mut enc, gs, &targets, depth, k, &shaded);
             for (n, tex) in [&t.colour, &t.ids, &t.depth_m].into_iter().enumerate() {
-                Self::copy_out(&mut enc, tex, &t.readback, base + n as u64 * plane, slot.w * 4);
+                Self::copy_out(
+                    &mut enc,
+                    tex,
+                    &t.readback,
+                    base + n as u64 * plane,
+                    slot.w * 4,
+                );
             }
             if let Some((_, range)) = target {
                 let cover_draw = [Draw {
@@ -923,7 +948,14 @@ impl Renderer {
                     indices: &gs.indices,
                     range,
                 }];
-                self.pass(&mut enc, gs, &[Self::attachment(cover, true)], None, k, &cover_draw);
+                self.pass(
+                    &mut enc,
+                    gs,
+                    &[Self::attachment(cover, true)],
+                    None,
+                    k,
+                    &cover_draw,
+                );
                 Self::copy_out(&mut enc, &t.cover, &t.readback, base + 3 * plane, slot.cw);
             }
         }
@@ -972,10 +1004,30 @@ impl Renderer {
             let base = k as u64 * slot.mask_size();
             let clear = wgpu::LoadOp::Clear(1.0);
             let depth = Some((depth, clear, wgpu::StoreOp::Discard));
-            self.pass(&mut enc, gs, &[Self::attachment(visible, true)], depth, k, &visible_draw);
+            self.pass(
+                &mut enc,
+                gs,
+                &[Self::attachment(visible, true)],
+                depth,
+                k,
+                &visible_draw,
+            );
             Self::copy_out(&mut enc, &t.visible, &t.readback, base, slot.w);
-            self.pass(&mut enc, gs, &[Self::attachment(cover, true)], None, k, &cover_draw);
-            Self::copy_out(&mut enc, &t.cover, &t.readback, base + slot.visible_size(), slot.cw);
+            self.pass(
+                &mut enc,
+                gs,
+                &[Self::attachment(cover, true)],
+                None,
+                k,
+                &cover_draw,
+            );
+            Self::copy_out(
+                &mut enc,
+                &t.cover,
+                &t.readback,
+                base + slot.visible_size(),
+                slot.cw,
+            );
         }
         let border = cam.border;
         self.submit_and_read(enc, bytes, |data| {

@@ -259,7 +259,11 @@ impl Pipelines {
                     "shaded",
                     "vs_image",
                     ("fs_shaded", &SurfacePattern::of(s).constants()),
-                    &[target(COLOUR_FORMAT), target(ID_FORMAT), target(DEPTH_M_FORMAT)],
+                    &[
+                        target(COLOUR_FORMAT),
+                        target(ID_FORMAT),
+                        target(DEPTH_M_FORMAT),
+                    ],
                     less(),
                     back,
                 )

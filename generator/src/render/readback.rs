@@ -205,7 +205,10 @@ mod tests {
             .flat_map(|p| [4 * p as u8, 4 * p as u8 + 1, 4 * p as u8 + 2])
             .collect();
         assert_eq!(dst, want);
-        let words: Vec<u8> = [7u32, 1 << 31].iter().flat_map(|w| w.to_le_bytes()).collect();
+        let words: Vec<u8> = [7u32, 1 << 31]
+            .iter()
+            .flat_map(|w| w.to_le_bytes())
+            .collect();
         let mut out = [0u32; 2];
         copy_words(&words, &mut out, u32::from_le_bytes);
         assert_eq!(out, [7, 1 << 31]);
