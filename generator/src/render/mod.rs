@@ -426,6 +426,11 @@ impl Renderer {
         self.batch.0
     }
 
+    /// Sets the poses per submission for full frames (at least 1).
+    pub fn set_full_batch(&mut self, n: usize) {
+        self.batch.0 = n.clamp(1, UNIFORM_SLOTS);
+    }
+
     /// The adapter's name alone.
     pub fn adapter_name(&self) -> &str {
         &self.info.name

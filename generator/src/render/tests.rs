@@ -344,10 +344,11 @@ fn background_agrees_between_ids_and_depth_and_rgb_is_deterministic() {
     let f = r.render(&gs, &cam, &pose, None).expect("render");
     assert_eq!(f.rgb.len(), (cam.width * cam.height * 3) as usize);
     let mut bg = 0;
-    for (id, d) in f.ids.iter().zip(&f.depth) {
+    for ((id, d), c) in f.ids.iter().zip(&f.depth).zip(f.rgb.chunks_exact(3)) {
         if *id == ID_NONE {
             bg += 1;
             assert_eq!(*d, 0.0);
+            assert_eq!(c, [0, 0, 0], "background is black");
         } else {
             assert!(*d >= crate::camera::NEAR_M && d.is_finite(), "depth {d}");
         }
@@ -356,16 +357,37 @@ fn background_agrees_between_ids_and_depth_and_rgb_is_deterministic() {
         bg > 0 && bg < f.ids.len(),
         "both background and objects in view"
     );
+    // Colour and depth targets are not cleared between frames: a view drawn after another one
+    // (whose pixels cover this one's background) must come out the same.
+    let elsewhere = r
+        .render(&gs, &cam, &Pose::new(0.5, 0.8, 35.0), None)
+        .expect("render");
+    assert!(elsewhere.ids != f.ids);
     let again = r.render(&gs, &cam, &pose, None).expect("render");
-    assert!(f.rgb == again.rgb, "same renderer, same bytes");
+    assert!(
+        f.rgb == again.rgb && f.ids == again.ids && f.depth == again.depth,
+        "same renderer, same bytes, nothing left from the previous frame"
+    );
     let mut r2 = renderer(Backend::Vulkan).expect("second renderer");
     let gs2 = r2.upload(&scene).expect("upload");
     let other = r2.render(&gs2, &cam, &pose, None).expect("render");
     assert!(f.rgb == other.rgb && f.ids == other.ids && f.depth == other.depth);
-    // Batching gives the same frames as one at a time.
-    let poses = [pose, Pose::new(0.3, 0.1, 20.0), pose];
-    let batch = r.render_batch(&gs, &cam, &poses, Some(2)).expect("batch");
-    assert!(batch[0].rgb == f.rgb && batch[2].rgb == f.rgb && batch[1].rgb != f.rgb);
+    // Batching gives the same frames as one at a time, whatever the batch size (CPU adapters
+    // default to 1 pose per submission, GPUs to 8).
+    let poses = [
+        pose,
+        Pose::new(0.3, 0.1, 20.0),
+        pose,
+        Pose::new(-0.4, 0.2, -15.0),
+    ];
+    r.set_full_batch(1);
+    let single = r.render_batch(&gs, &cam, &poses, Some(2)).expect("batch");
+    assert!(single[0].rgb == f.rgb && single[2].rgb == f.rgb && single[1].rgb != f.rgb);
+    for n in [3, 8] {
+        r.set_full_batch(n);
+        let batch = r.render_batch(&gs, &cam, &poses, Some(2)).expect("batch");
+        assert!(batch == single, "batch of {n} differs from one at a time");
+    }
     assert!(
         r.render(&gs2, &cam, &pose, None).is_err(),
         "scene of another renderer"
@@ -493,4 +515,60 @@ fn sheet_pngs_and_bench_smoke() {
     assert_eq!(rep.frames, 8);
     assert!(rep.frames_per_second > 0.0);
     assert!(serde_json::to_string(&rep).is_ok());
+}
+
+#[test]
+fn every_surface_family_varies_across_a_flat_face() {
+    // One box per family, their front faces square to the camera: lighting is constant over a
+    // face, so any colour variation is the family's procedural pattern, compiled into its own
+    // specialised pipeline (a missing or wrong set of constants leaves a flat colour).
+    let Some(mut r) = renderer(Backend::Vulkan) else {
+        return;
+    };
+    let cam = CameraConfig {
+        width: 640,
+        height: 160,
+        border: 16,
+        hfov_deg: 90.0,
+        ..CameraConfig::default()
+    };
+    let mut s = Scene::default();
+    let families = pipelines::SURFACES;
+    for (k, &surface) in families.iter().enumerate() {
+        let m = s.add_material(Material {
+            surface,
+            base: [0.7, 0.5, 0.3],
+            accent: [0.2, 0.3, 0.6],
+            scale: 3.0,
+            seed: 7 + k as u32,
+        });
+        let id = crate::scene::object_id(k);
+        let c = Vec3::new(-3.5 + k as f32, cam.height_m, -4.0);
+        s.begin_object(id, None);
+        s.add_box(c, Vec3::new(0.45, 0.45, 0.1), 0.0, c, id, m, &[]);
+        s.end_object();
+    }
+    let gs = r.upload(&s).expect("upload");
+    let f = r
+        .render(&gs, &cam, &Pose::new(0.0, 0.0, 0.0), None)
+        .expect("render");
+    for (k, surface) in families.iter().enumerate() {
+        let id = crate::scene::object_id(k);
+        let mut colours = std::collections::BTreeSet::new();
+        let mut pixels = 0;
+        for (i, c) in f.ids.iter().zip(f.rgb.chunks_exact(3)) {
+            if *i == id {
+                pixels += 1;
+                colours.insert([c[0], c[1], c[2]]);
+            }
+        }
+        assert!(pixels > 1000, "{surface:?}: {pixels} pixels in view");
+        // Plastic is "almost flat" by design (4% accent); every other family is a pattern.
+        let want = if *surface == Surface::Plastic { 2 } else { 12 };
+        assert!(
+            colours.len() >= want,
+            "{surface:?}: {} distinct colours over {pixels} pixels",
+            colours.len()
+        );
+    }
 }
