@@ -10,6 +10,7 @@ use crate::scene::{ID_CEILING, ID_FLOOR, ID_WALL, Material, Scene, Surface, obje
 use glam::Vec3;
 use serde::Serialize;
 use std::sync::Barrier;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// What to measure.
@@ -67,20 +68,22 @@ pub fn bench(
             .find(|o| ![ID_FLOOR, ID_WALL, ID_CEILING].contains(&o.id))
             .map(|o| o.id)
     });
-    let per = poses.len().div_ceil(threads);
     let barrier = Barrier::new(threads + 1);
+    // Workers take the next batch of poses from a shared counter, as the generator's workers
+    // take the next episode: views differ in cost, and fixed halves left one thread idle at
+    // the end (up to a fifth of the wall time with 50 poses each).
+    let next = AtomicUsize::new(0);
     let results: Vec<Result<(String, String, usize)>> = std::thread::scope(|s| {
-        let handles: Vec<_> = poses
-            .chunks(per)
-            .map(|chunk| {
-                let barrier = &barrier;
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                let (barrier, next) = (&barrier, &next);
                 s.spawn(move || {
                     // Set up (device, upload, shader compilation on the first draw) before the
                     // clock starts; wait at the barrier even on failure so nobody deadlocks.
                     let setup = (|| {
                         let mut r = Renderer::new(&opts.renderer)?;
                         let gs = r.upload(scene)?;
-                        r.render(&gs, cam, &chunk[0], target)?;
+                        r.render(&gs, cam, &poses[0], target)?;
                         Ok::<_, Error>((r, gs))
                     })();
                     barrier.wait();
@@ -89,7 +92,13 @@ pub fn bench(
                     // holding every frame (~7 MB each at 800×640) would measure page zeroing.
                     let mut frames = 0;
                     let mut out = Vec::new();
-                    for batch in chunk.chunks(r.full_batch()) {
+                    let n = r.full_batch();
+                    loop {
+                        let start = next.fetch_add(n, Ordering::Relaxed);
+                        if start >= poses.len() {
+                            break;
+                        }
+                        let batch = &poses[start..(start + n).min(poses.len())];
                         r.render_batch_into(&gs, cam, batch, target, &mut out)?;
                         frames += out.len();
                     }
