@@ -3,8 +3,11 @@
 //!
 //! One [`Renderer`] owns one device; it is `Send`, so each worker thread owns its own (sharing a
 //! device between threads gains nothing on lavapipe). A [`Scene`] is uploaded once as a
-//! [`GpuScene`] and reused for every pose of that house. Frames are rendered in batches: several
-//! poses share one queue submission and one readback map, which is what makes CPU rendering fast.
+//! [`GpuScene`] and reused for every pose of that house. On a GPU several poses share one queue
+//! submission and readback map; on a CPU adapter one pose goes at a time, so that its readback
+//! is unpacked while still in cache. The design and its measurements: `docs/render.md`.
+//! Layout: `pipelines.rs` (shader interface and pipelines), `readback.rs` (buffer layout and
+//! unpacking), `mask.rs` (binary masks), `sheet.rs` (PNGs), `bench.rs`.
 //!
 //! Conventions (see [`crate::camera`]): ids use [`crate::scene::ID_NONE`] (0) where nothing was
 //! hit; depth is metres along the view axis and **0.0 where nothing was hit**; the amodal mask
