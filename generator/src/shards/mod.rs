@@ -1,5 +1,5 @@
 //! The dataset storage layer (SPEC §6): COCO RLE masks ([`rle`]), frame codecs ([`codec`]), the
-//! table schemas ([`schema`]), a streaming Parquet writer ([`write`]) and reader ([`read`]),
+//! table schemas ([`schema`]), a streaming Parquet writer ([`write`](mod@write)) and reader ([`read`]),
 //! the `dataset.json` manifest ([`manifest`]) and row invariants ([`verify`]). The format is
 //! documented for users in `docs/dataset-format.md`.
 pub mod codec;
