@@ -42,6 +42,20 @@ pub enum Surface {
     Carpet = 7,
 }
 
+impl Surface {
+    /// Every family, in discriminant order.
+    pub const ALL: [Surface; 8] = [
+        Surface::Paint,
+        Surface::Wood,
+        Surface::Fabric,
+        Surface::Leather,
+        Surface::Metal,
+        Surface::Plastic,
+        Surface::Tile,
+        Surface::Carpet,
+    ];
+}
+
 /// A material: surface family, two colours the pattern blends, pattern scale and a seed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Material {

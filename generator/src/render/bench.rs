@@ -158,16 +158,6 @@ pub fn bench(
 pub fn demo_scene(boxes: usize, seed: u64) -> Scene {
     let mut rng = Rng::new(seed);
     let mut s = Scene::default();
-    let surfaces = [
-        Surface::Wood,
-        Surface::Fabric,
-        Surface::Leather,
-        Surface::Metal,
-        Surface::Plastic,
-        Surface::Tile,
-        Surface::Carpet,
-        Surface::Paint,
-    ];
     let mat = |rng: &mut Rng, surface: Surface| Material {
         surface,
         base: [
@@ -237,7 +227,8 @@ pub fn demo_scene(boxes: usize, seed: u64) -> Scene {
     }
     s.end_object();
     for k in 0..boxes {
-        let surface = surfaces[k % surfaces.len()];
+        // Wood, Fabric, … Carpet, then Paint: the demo furniture order since the first bench.
+        let surface = Surface::ALL[(k + 1) % Surface::ALL.len()];
         let m = mat(&mut rng, surface);
         let m = s.add_material(m);
         let id = object_id(k);

@@ -107,16 +107,7 @@ impl SurfacePattern {
 }
 
 /// Every surface family, in the order of the shaded pipelines and the sorted index buffer.
-pub(super) const SURFACES: [Surface; 8] = [
-    Surface::Paint,
-    Surface::Wood,
-    Surface::Fabric,
-    Surface::Leather,
-    Surface::Metal,
-    Surface::Plastic,
-    Surface::Tile,
-    Surface::Carpet,
-];
+pub(super) const SURFACES: [Surface; 8] = Surface::ALL;
 
 /// Colour targets of the shaded pass, in `@location` order.
 pub(super) const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -193,12 +184,15 @@ impl Pipelines {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &attrs,
         };
-        let depth_state = |write: bool, compare| wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
-            depth_write_enabled: Some(write),
-            depth_compare: Some(compare),
-            stencil: wgpu::StencilState::default(),
-            bias: wgpu::DepthBiasState::default(),
+        // Every depth-tested pass writes depth and keeps the nearest fragment.
+        let less = || {
+            Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: wgpu::StencilState::default(),
+                bias: wgpu::DepthBiasState::default(),
+            })
         };
         let target = |format| {
             Some(wgpu::ColorTargetState {
@@ -251,7 +245,6 @@ impl Pipelines {
         // No depth pre-pass: with the specialised shaders, rasterising the scene twice cost more
         // on lavapipe than the overdraw it saved (measured in docs/benchmarks.md).
         let back = Some(wgpu::Face::Back);
-        let less = || Some(depth_state(true, wgpu::CompareFunction::Less));
         let shaded = SURFACES
             .iter()
             .map(|&s| {
