@@ -43,7 +43,7 @@ impl Mask {
 
     /// Number of set pixels.
     pub fn area(&self) -> u64 {
-        self.data.chunks(255).map(count_set).sum()
+        count_set(&self.data)
     }
 
     /// Box `[x0, y0, x1, y1]` (exclusive ends) of the set pixels, shifted by `offset` (pass
@@ -64,6 +64,7 @@ impl Mask {
         }
         (acc.area, acc.bbox(offset))
     }
+
     /// True when every set pixel of `other` is set here (same size required; false otherwise).
     pub fn contains(&self, other: &Mask) -> bool {
         self.width == other.width
@@ -119,7 +120,7 @@ impl Mask {
             let so = oy as usize * ow + (x0 - x) as usize;
             let src = &other.data[so..so + (x1 - x0) as usize];
             // Most rows of a visible mask are empty: skip them with a vectorisable test.
-            if src.chunks(255).map(count_set).sum::<u64>() == 0 {
+            if count_set(src) == 0 {
                 continue;
             }
             let dst =
@@ -136,14 +137,18 @@ impl Mask {
     }
 }
 
-/// Set bytes in a run of at most 255 bytes (an u8 accumulator cannot overflow), written without
-/// early exits so that it compiles to SIMD compares and adds.
-pub(crate) fn count_set(run: &[u8]) -> u64 {
-    debug_assert!(run.len() <= 255);
-    u64::from(
-        run.iter()
-            .fold(0u8, |a, &b| a.wrapping_add(u8::from(b != 0))),
-    )
+/// Number of non-zero bytes, written without early exits so that it compiles to SIMD compares
+/// and adds: u8 partial sums over runs of 255 bytes, which cannot overflow.
+pub(crate) fn count_set(bytes: &[u8]) -> u64 {
+    bytes
+        .chunks(255)
+        .map(|run| {
+            u64::from(
+                run.iter()
+                    .fold(0u8, |a, &b| a.wrapping_add(u8::from(b != 0))),
+            )
+        })
+        .sum()
 }
 
 /// Running area and box of a mask fed row by row.
@@ -172,7 +177,7 @@ impl Default for BoxAcc {
 impl BoxAcc {
     /// Adds row `y` (0/1 bytes).
     pub fn add_row(&mut self, y: usize, row: &[u8]) {
-        let n: u64 = row.chunks(255).map(count_set).sum();
+        let n = count_set(row);
         if n == 0 {
             return;
         }
@@ -222,5 +227,17 @@ mod tests {
         u.union_at(&c, 1, 1);
         assert_eq!(u.area(), 1);
         assert!(!m.contains(&Mask::new(2, 2)));
+        // Runs longer than one u8 accumulator can hold.
+        assert_eq!(count_set(&[0, 1, 1, 0, 2]), 3);
+        assert_eq!(count_set(&vec![1u8; 600]), 600);
+        assert_eq!(
+            Mask {
+                width: 30,
+                height: 20,
+                data: vec![1; 600]
+            }
+            .area(),
+            600
+        );
     }
 }

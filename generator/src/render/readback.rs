@@ -193,7 +193,6 @@ pub(super) fn read_mask_into(m: &mut Mask, data: &[u8], w: u32, h: u32) -> BoxAc
 
 #[cfg(test)]
 mod tests {
-    use super::super::mask::count_set;
     use super::*;
 
     #[test]
@@ -212,7 +211,6 @@ mod tests {
         let mut out = [0u32; 2];
         copy_words(&words, &mut out, u32::from_le_bytes);
         assert_eq!(out, [7, 1 << 31]);
-        assert_eq!(count_set(&[0, 1, 1, 0, 2]), 3);
     }
 
     #[test]
