@@ -4,5 +4,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 PROFILE="${1:-quick}"
+# Headless Vulkan (lavapipe) wants a runtime dir; a box without a login session has none.
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp/evr-xdg-$(id -u)}"
+mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
 bash scripts/setup.sh
 cargo run --release --locked -- reproduce --profile "$PROFILE" --out "data/$PROFILE"

@@ -24,6 +24,7 @@ APT_PACKAGES=(
   libegl1 libegl-mesa0 libgl1-mesa-dri libgles2  # GL/EGL fallback backend, headless
   libturbojpeg0-dev pkg-config                   # libjpeg-turbo for the shards' JPEG frames
   unzip ca-certificates
+  fonts-dejavu-core                              # the figures' text (plotters, ab_glyph)
   texlive-latex-base texlive-latex-recommended texlive-latex-extra  # booktabs, multirow
 )
 missing=()

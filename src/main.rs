@@ -46,6 +46,7 @@ enum Command {
 }
 
 fn main() {
+    ensure_runtime_dir();
     let cli = Cli::parse();
     init_logging(&cli.log);
     let manifests = cli
@@ -72,11 +73,41 @@ fn main() {
     }
 }
 
+/// The Vulkan loader and Mesa complain (`XDG_RUNTIME_DIR is invalid or not set`) on headless
+/// boxes without a session; a private directory under /tmp silences that without changing
+/// rendering.
+fn ensure_runtime_dir() {
+    let valid = std::env::var_os("XDG_RUNTIME_DIR")
+        .map(std::path::PathBuf::from)
+        .is_some_and(|p| p.is_dir());
+    if valid {
+        return;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+        let uid = std::fs::metadata("/proc/self")
+            .map(|m| m.uid())
+            .unwrap_or(0);
+        let dir = std::env::temp_dir().join(format!("evr-xdg-{uid}"));
+        let made = std::fs::DirBuilder::new()
+            .recursive(true)
+            .mode(0o700)
+            .create(&dir);
+        if made.is_ok() {
+            // SAFETY: called first thing in main, before any thread is spawned.
+            unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+        }
+    }
+}
+
 fn init_logging(filter: &str) {
+    use std::io::IsTerminal;
     use tracing_subscriber::EnvFilter;
     let f = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(filter));
     tracing_subscriber::fmt()
         .with_env_filter(f)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .with_target(false)
         .compact()

@@ -301,7 +301,6 @@ fn doctor_mask(dir: &Path, name: &str) {
         WriterOptions {
             rows_per_group: 4,
             max_file_bytes: u64::MAX,
-            part: None,
         },
     )
     .unwrap();
@@ -392,4 +391,87 @@ fn plan_only_checks_quotas_without_rendering() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
+}
+
+/// The public `World` and `Episode` functions reproduce the generator's stored rows: shortest
+/// and random actions from the same seeds, poses and collisions, and (for one instance per
+/// split) the whole episode record byte for byte; no stored shortest path that finishes within
+/// T ends with the target hidden.
+#[test]
+fn world_and_episode_reproduce_the_stored_rows() {
+    use evr_generator::actions::Action;
+    use evr_generator::episode::{EpisodeSpec, render_episode};
+    use evr_generator::house::build_scene;
+    use evr_generator::render::{Renderer, RendererOptions};
+    use evr_generator::shards::manifest::{Manifest, TableKind};
+    use evr_generator::shards::read::read_file;
+    use evr_generator::shards::schema::{EpisodeRecord, InstanceRecord, PathKind};
+    use evr_generator::world::{World, random_path_rng};
+    use std::collections::BTreeMap;
+    let dir = reference();
+    let m = Manifest::load_dir(dir).unwrap();
+    let p = &m.profile;
+    let mut instances = BTreeMap::new();
+    let mut episodes = Vec::new();
+    for f in &m.files {
+        let path = dir.join(&f.name);
+        match f.table {
+            TableKind::Instances => {
+                for r in read_file::<InstanceRecord>(&path).unwrap() {
+                    instances.insert(r.instance_id.clone(), r);
+                }
+            }
+            TableKind::Episodes => episodes.extend(read_file::<EpisodeRecord>(&path).unwrap()),
+        }
+    }
+    let mut worlds: BTreeMap<String, World> = BTreeMap::new();
+    let mut renderer = Renderer::new(&RendererOptions::default()).unwrap();
+    let mut rendered_splits = std::collections::BTreeSet::new();
+    let t = p.nav.steps;
+    for e in &episodes {
+        let inst = &instances[&e.instance_id];
+        let w = worlds
+            .entry(e.house_id.clone())
+            .or_insert_with(|| World::generate(p, &e.house_id).unwrap());
+        let actions: Vec<Action> = match e.path_kind {
+            PathKind::Shortest => {
+                let sp = w.shortest_path(inst.spawn, inst.object_id).unwrap();
+                let stored: Vec<u8> = sp.iter().map(|a| a.index()).collect();
+                assert_eq!(stored, inst.shortest_actions, "{}", e.episode_id);
+                if sp.len() <= t {
+                    assert!(
+                        e.visibility[t] > 0.0,
+                        "{}: a shortest path of {} steps ends with the target hidden",
+                        e.episode_id,
+                        sp.len()
+                    );
+                }
+                sp
+            }
+            PathKind::Random => {
+                w.random_path(&mut random_path_rng(p, &e.instance_id, e.path_index))
+            }
+            PathKind::Active => unreachable!("the generator stores no active paths"),
+        };
+        let traj = w.trajectory(inst.spawn, &actions);
+        let idx: Vec<u8> = traj.actions.iter().map(|a| a.index()).collect();
+        assert_eq!(idx, e.actions, "{}", e.episode_id);
+        assert_eq!(traj.poses, e.poses, "{}", e.episode_id);
+        assert_eq!(traj.collided, e.collided, "{}", e.episode_id);
+        if rendered_splits.insert(e.split) {
+            let gs = renderer.upload(&build_scene(&w.house)).unwrap();
+            let spec = EpisodeSpec {
+                instance_id: &e.instance_id,
+                split: e.split,
+                object_id: inst.object_id,
+                start: inst.spawn,
+                kind: e.path_kind,
+                index: e.path_index,
+                actions: &actions,
+            };
+            let rec = render_episode(w, &mut renderer, &gs, &p.shards, &spec).unwrap();
+            assert!(rec == *e, "{}: re-rendered record differs", e.episode_id);
+        }
+    }
+    assert_eq!(rendered_splits.len(), 3);
 }

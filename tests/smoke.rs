@@ -1,33 +1,33 @@
 //! Smoke test: both toolchains work on this machine — one real wgpu frame of a generated house
 //! and one libtorch forward pass.
-use evr_generator::house::{HouseSpec, build_scene};
-use evr_generator::nav::{NavGrid, sample_pose_near};
+use evr_generator::house::build_scene;
+use evr_generator::nav::sample_pose_near;
 use evr_generator::profile::Profile;
 use evr_generator::render::{Renderer, RendererOptions};
 use evr_generator::rng::Rng;
+use evr_generator::world::World;
 
 #[test]
 fn wgpu_renders_a_house_frame() {
     let manifests = evr_generator::profile::default_manifests_dir();
     let p = Profile::resolve("fixture", &manifests).unwrap();
-    let h = HouseSpec::generate(p.seed, "house-0000").unwrap();
-    let g = NavGrid::build(&h, p.actions.agent_radius_m, p.nav.cell_m);
+    let w = World::generate(&p, "house-0000").unwrap();
+    let (h, g) = (&w.house, &w.grid);
     let bed = h
         .targets(evr_generator::categories::Category::Bed)
         .next()
         .unwrap();
     let pose = sample_pose_near(
-        &g,
+        g,
         &mut Rng::new(1),
         (bed.center[0], bed.center[1]),
-        1.5,
-        4.0,
-        0.0,
+        (1.5, 4.0),
+        (0.0, 0.0),
         500,
     )
     .unwrap();
     let mut r = Renderer::new(&RendererOptions::default()).unwrap();
-    let gs = r.upload(&build_scene(&h)).unwrap();
+    let gs = r.upload(&build_scene(h)).unwrap();
     let f = r.render(&gs, &p.camera, &pose, Some(bed.id())).unwrap();
     assert_eq!(f.rgb.len(), (p.camera.width * p.camera.height * 3) as usize);
     // A real image: not one flat colour, and every pixel sees some surface indoors.

@@ -1,66 +1,104 @@
-//! The paper's per-prediction metrics: box IoU, mask IoU and IoU inside the occluded region.
+//! The paper's per-prediction metrics (SPEC §8) on one frame: classification hit, amodal box
+//! IoU, amodal mask IoU and the IoU inside the occluded region. The IoUs themselves are the
+//! generator's ([`PixelBox::iou`], [`Mask::iou`], [`Mask::iou_within`]); this module only says
+//! which masks meet which.
+use evr_generator::bbox::PixelBox;
+use evr_generator::categories::Category;
+use evr_generator::mask::Mask;
 
-/// Axis-aligned box `[x0, y0, x1, y1]` (exclusive ends, pixels; see the generator's camera docs).
-pub type Box2 = [f32; 4];
-
-/// IoU of two boxes; 0 when both are empty.
-pub fn box_iou(a: &Box2, b: &Box2) -> f32 {
-    let area = |r: &Box2| (r[2] - r[0]).max(0.0) * (r[3] - r[1]).max(0.0);
-    let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    let inter = iw * ih;
-    let union = area(a) + area(b) - inter;
-    if union > 0.0 { inter / union } else { 0.0 }
+/// What a model predicted for the target in one frame (amodal box in image coordinates,
+/// amodal mask on the canvas).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// Predicted category.
+    pub category: Category,
+    /// Predicted amodal box.
+    pub amodal_box: PixelBox,
+    /// Predicted amodal mask on the amodal canvas.
+    pub amodal_mask: Mask,
 }
 
-/// IoU of two equally sized binary masks; 0 when both are empty.
-pub fn mask_iou(pred: &[bool], gt: &[bool]) -> f32 {
-    debug_assert_eq!(pred.len(), gt.len());
-    let (mut inter, mut union) = (0u64, 0u64);
-    for (p, g) in pred.iter().zip(gt) {
-        inter += (*p && *g) as u64;
-        union += (*p || *g) as u64;
-    }
-    if union > 0 {
-        inter as f32 / union as f32
-    } else {
-        0.0
-    }
+/// The ground truth of the target in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Truth {
+    /// The target's category.
+    pub category: Category,
+    /// Amodal box.
+    pub amodal_box: PixelBox,
+    /// Amodal mask on the canvas.
+    pub amodal_mask: Mask,
+    /// Visible mask on the image.
+    pub visible_mask: Mask,
+    /// Canvas border (image pixel (u, v) = canvas pixel (u + border, v + border)).
+    pub border: u32,
 }
 
-/// AMask-Occ-IoU: IoU restricted to the occluded region O = amodal ∖ visible of the ground
-/// truth, `|P∩G∩O| / |(P∪G)∩O|`; None when the target has no occluded pixels.
-pub fn occluded_iou(pred: &[bool], gt_amodal: &[bool], gt_visible: &[bool]) -> Option<f32> {
-    let (mut inter, mut union) = (0u64, 0u64);
-    for ((p, g), v) in pred.iter().zip(gt_amodal).zip(gt_visible) {
-        let o = *g && !*v;
-        inter += (*p && *g && o) as u64;
-        union += ((*p || *g) && o) as u64;
+/// Scores of one prediction against its truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scores {
+    /// 1 when the category is right.
+    pub class_hit: f32,
+    /// ABox-IoU.
+    pub box_iou: f32,
+    /// AMask-IoU.
+    pub mask_iou: f32,
+    /// AMask-Occ-IoU; None when the target has no occluded (or out-of-image) pixels.
+    pub occ_iou: Option<f32>,
+}
+
+/// Scores `p` against `t`.
+pub fn score(p: &Prediction, t: &Truth) -> Scores {
+    let occluded = t.amodal_mask.occluded_region(&t.visible_mask, t.border);
+    Scores {
+        class_hit: f32::from(u8::from(p.category == t.category)),
+        box_iou: p.amodal_box.iou(&t.amodal_box),
+        mask_iou: p.amodal_mask.iou(&t.amodal_mask),
+        occ_iou: p.amodal_mask.iou_within(&t.amodal_mask, &occluded),
     }
-    (union > 0).then(|| inter as f32 / union as f32)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn box_iou_cases() {
-        assert_eq!(box_iou(&[0.0, 0.0, 2.0, 2.0], &[0.0, 0.0, 2.0, 2.0]), 1.0);
-        assert!((box_iou(&[0.0, 0.0, 2.0, 2.0], &[1.0, 0.0, 3.0, 2.0]) - 1.0 / 3.0).abs() < 1e-6);
-        assert_eq!(box_iou(&[0.0, 0.0, 1.0, 1.0], &[2.0, 2.0, 3.0, 3.0]), 0.0);
-        // Amodal boxes may leave the image: negative coordinates are fine.
-        assert!((box_iou(&[-2.0, 0.0, 2.0, 1.0], &[0.0, 0.0, 2.0, 1.0]) - 0.5).abs() < 1e-6);
+    fn mask(w: u32, h: u32, on: &[(u32, u32)]) -> Mask {
+        let mut m = Mask::new(w, h);
+        for &(x, y) in on {
+            m.data[(y * w + x) as usize] = 1;
+        }
+        m
     }
 
     #[test]
-    fn mask_and_occluded_iou() {
-        let gt_a = [true, true, true, true, false];
-        let gt_v = [true, true, false, false, false];
-        let pred = [true, false, true, false, true];
-        assert!((mask_iou(&pred, &gt_a) - 2.0 / 5.0).abs() < 1e-6);
-        // O = {2, 3}; P∩G∩O = {2}; (P∪G)∩O = {2, 3}.
-        assert_eq!(occluded_iou(&pred, &gt_a, &gt_v), Some(0.5));
-        assert_eq!(occluded_iou(&pred, &gt_v, &gt_v), None);
+    fn hand_computed_scores() {
+        // Canvas 4×3 with border 1 → image 2×1 at canvas (1, 1)–(2, 1).
+        let gt_amodal = mask(4, 3, &[(1, 1), (2, 1), (3, 1), (3, 2)]);
+        let gt_visible = mask(2, 1, &[(0, 0)]); // canvas (1, 1)
+        // O = {(2,1), (3,1), (3,2)}; P = {(1,1), (2,1), (0,0)}.
+        let pred = mask(4, 3, &[(1, 1), (2, 1), (0, 0)]);
+        let t = Truth {
+            category: Category::Bed,
+            amodal_box: PixelBox::new(0.0, 0.0, 3.0, 2.0),
+            amodal_mask: gt_amodal,
+            visible_mask: gt_visible,
+            border: 1,
+        };
+        let p = Prediction {
+            category: Category::Bed,
+            amodal_box: PixelBox::new(1.0, 0.0, 4.0, 2.0),
+            amodal_mask: pred,
+        };
+        let s = score(&p, &t);
+        assert_eq!(s.class_hit, 1.0);
+        assert!((s.box_iou - 4.0 / 8.0).abs() < 1e-6);
+        // P∩G = {(1,1), (2,1)} = 2; P∪G = 5.
+        assert!((s.mask_iou - 2.0 / 5.0).abs() < 1e-6);
+        // P∩G∩O = {(2,1)} = 1; (P∪G)∩O = 3.
+        assert!((s.occ_iou.unwrap() - 1.0 / 3.0).abs() < 1e-6);
+        let wrong = Prediction {
+            category: Category::Sofa,
+            ..p
+        };
+        assert_eq!(score(&wrong, &t).class_hit, 0.0);
     }
 }

@@ -11,21 +11,19 @@
 //!
 //! A group's file appears under its final name only when complete (temp file + rename), so a
 //! restart keeps finished groups (after checking their footer and row count) and redoes the rest.
-use crate::actions::Action;
+use crate::bbox::PixelBox;
 use crate::categories::Category;
+use crate::episode::{EpisodeSpec, render_episode};
 use crate::error::{Error, Result, write_atomic};
-use crate::house::{HouseSpec, build_scene};
-use crate::nav::{self, NavGrid};
+use crate::house::build_scene;
 use crate::profile::{HouseLists, Profile, Split};
-use crate::render::{Frame, GpuScene, Renderer, RendererOptions};
-use crate::rng::Rng;
-use crate::shards::codec;
-use crate::shards::manifest::{FileEntry, Manifest};
+use crate::render::{GpuScene, Renderer, RendererOptions, TargetMasks};
+use crate::shards::manifest::{FileEntry, Manifest, TableKind};
 use crate::shards::read::read_file_info;
-use crate::shards::rle::Rle;
-use crate::shards::schema::{Difficulty, EpisodeRecord, FrameImage, InstanceRecord, PathKind};
+use crate::shards::schema::{Difficulty, EpisodeRecord, InstanceRecord, PathKind};
 use crate::shards::write::{ShardWriter, WriterOptions};
 use crate::spawn::{self, HouseSpawns, Rejections, Spawn};
+use crate::world::{World, random_path_rng};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -178,18 +176,6 @@ impl RendererPool {
     }
 }
 
-/// A house with everything needed to render it.
-struct Loaded {
-    house: HouseSpec,
-    grid: NavGrid,
-}
-
-fn load(p: &Profile, id: &str) -> Result<Loaded> {
-    let house = HouseSpec::generate(p.seed, id)?;
-    let grid = NavGrid::build(&house, p.actions.agent_radius_m, p.nav.cell_m);
-    Ok(Loaded { house, grid })
-}
-
 fn plan_path(out: &Path, split: Split, id: &str) -> PathBuf {
     out.join("plan")
         .join(split.name())
@@ -211,10 +197,10 @@ fn house_plan(
             _ => tracing::warn!("{}: unreadable plan, sampling again", path.display()),
         }
     }
-    let l = load(p, id)?;
+    let world = World::generate(p, id)?;
     let hs = renders.with(|r| {
-        let gs = r.upload(&build_scene(&l.house))?;
-        spawn::sample_house(p, split, &l.house, &l.grid, r, &gs)
+        let gs = r.upload(&build_scene(&world.house))?;
+        spawn::sample_house(p, split, &world, r, &gs)
     })?;
     let json = serde_json::to_string(&hs).map_err(|e| Error::invalid("plan", e.to_string()))?;
     write_atomic(&path, json.as_bytes())?;
@@ -264,164 +250,238 @@ pub fn choose(split: Split, plans: &[HouseSpawns], p: &Profile) -> Result<Vec<Ve
         .collect())
 }
 
-fn box_f(b: Option<[i32; 4]>) -> [f32; 4] {
-    b.map(|b| [b[0] as f32, b[1] as f32, b[2] as f32, b[3] as f32])
-        .unwrap_or([0.0; 4])
+/// What the first frame I_0 shows of the target: the instance row's visibility, b_0 and areas.
+struct FirstView {
+    visibility: f32,
+    visible_box: PixelBox,
+    amodal_box: PixelBox,
+    visible_area: u64,
+    amodal_area: u64,
 }
 
-/// Renders one episode: the spawn followed along `actions[..T]` (frames I_0 … I_T).
-#[allow(clippy::too_many_arguments)]
-pub fn render_episode(
-    p: &Profile,
-    house: &HouseSpec,
-    grid: &NavGrid,
-    r: &mut Renderer,
-    gs: &GpuScene,
-    inst: &Chosen,
-    kind: PathKind,
-    index: u32,
-    actions: &[Action],
-) -> Result<EpisodeRecord> {
-    let t = p.nav.steps;
-    let s = &inst.spawn;
-    let steps = nav::rollout(grid, s.pose, &actions[..t.min(actions.len())], &p.actions);
-    let mut poses = vec![s.pose];
-    poses.extend(steps.iter().map(|x| x.pose));
-    let frames: Vec<Frame> = r.render_batch(gs, &p.camera, &poses, Some(s.object_id))?;
-    let obj = house.object_by_id(s.object_id).ok_or_else(|| {
-        Error::invalid(
-            "instance",
-            format!("{}: no object {}", inst.instance_id, s.object_id),
-        )
-    })?;
-    let ext = codec::extension(p.shards.image_format);
-    let mut rec = EpisodeRecord {
-        episode_id: format!("{}/{}-{index}", inst.instance_id, kind.name()),
-        instance_id: inst.instance_id.clone(),
-        split: split_of(&inst.instance_id)?,
-        house_id: house.id.clone(),
-        path_kind: kind,
-        path_index: index,
-        frames: Vec::with_capacity(t + 1),
-        poses: poses.clone(),
-        actions: steps.iter().map(|x| x.action.index()).collect(),
-        collided: steps.iter().map(|x| x.collided).collect(),
-        distance_m: poses
-            .iter()
-            .map(|q| q.dist_to(obj.center[0], obj.center[1]))
-            .collect(),
-        visible_mask: Vec::with_capacity(t + 1),
-        amodal_mask: Vec::with_capacity(t + 1),
-        visible_box: Vec::with_capacity(t + 1),
-        amodal_box: Vec::with_capacity(t + 1),
-        visibility: Vec::with_capacity(t + 1),
-    };
-    for (i, f) in frames.iter().enumerate() {
-        let bytes = codec::encode_rgb(
-            &f.rgb,
-            f.width,
-            f.height,
-            p.shards.image_format,
-            p.shards.jpeg_quality,
-        )?;
-        rec.frames.push(FrameImage {
-            bytes,
-            path: Some(format!("{}/{i:02}.{ext}", rec.episode_id)),
-        });
-        let m = f
-            .target
-            .as_ref()
-            .ok_or_else(|| Error::Render("frame without target masks".into()))?;
-        rec.visible_mask.push(Rle::encode(
-            &m.visible.data,
-            m.visible.width,
-            m.visible.height,
-        )?);
-        rec.amodal_mask.push(Rle::encode(
-            &m.amodal.data,
-            m.amodal.width,
-            m.amodal.height,
-        )?);
-        rec.visible_box.push(box_f(m.visible_box));
-        rec.amodal_box.push(box_f(m.amodal_box));
-        rec.visibility.push(m.visibility);
+impl FirstView {
+    fn of_episode(e: &EpisodeRecord) -> Result<FirstView> {
+        let missing = || Error::Render(format!("{}: episode without frames", e.episode_id));
+        Ok(FirstView {
+            visibility: *e.visibility.first().ok_or_else(missing)?,
+            visible_box: *e.visible_box.first().ok_or_else(missing)?,
+            amodal_box: *e.amodal_box.first().ok_or_else(missing)?,
+            visible_area: e.visible_mask.first().ok_or_else(missing)?.area()?,
+            amodal_area: e.amodal_mask.first().ok_or_else(missing)?.area()?,
+        })
     }
-    Ok(rec)
+    fn of_masks(m: &TargetMasks) -> FirstView {
+        FirstView {
+            visibility: m.visibility,
+            visible_box: m.visible_box.unwrap_or_default(),
+            amodal_box: m.amodal_box.unwrap_or_default(),
+            visible_area: m.visible_area,
+            amodal_area: m.amodal_area,
+        }
+    }
 }
 
-fn split_of(instance_id: &str) -> Result<Split> {
-    instance_id
-        .split('/')
-        .next()
-        .and_then(Split::from_name)
-        .ok_or_else(|| Error::invalid("instance id", instance_id.to_string()))
-}
-
-/// The instance row, with b_0 and visibility taken from the rendered first frame.
-fn instance_record(p: &Profile, inst: &Chosen, first: &EpisodeRecord) -> Result<InstanceRecord> {
+/// The instance row.
+fn instance_record(p: &Profile, split: Split, inst: &Chosen, first: &FirstView) -> InstanceRecord {
     let s = &inst.spawn;
-    let vis = first.visibility[0];
-    Ok(InstanceRecord {
+    InstanceRecord {
         instance_id: inst.instance_id.clone(),
-        split: first.split,
+        split,
         house_id: s.house_id.clone(),
         object_id: s.object_id,
         category: s.category,
-        difficulty: Difficulty::of(vis, p.spawn.hard_below),
-        visibility: vis,
+        difficulty: Difficulty::of(first.visibility, p.spawn.hard_below),
+        visibility: first.visibility,
         spawn: s.pose,
         distance_m: s.distance_m,
-        visible_box: first.visible_box[0],
-        amodal_box: first.amodal_box[0],
-        visible_area: first.visible_mask[0].area()? as u32,
-        amodal_area: first.amodal_mask[0].area()? as u32,
+        visible_box: first.visible_box,
+        amodal_box: first.amodal_box,
+        visible_area: first.visible_area as u32,
+        amodal_area: first.amodal_area as u32,
         shortest_actions: s.shortest_path.iter().map(|a| a.index()).collect(),
         shortest_len: s.shortest_path.len() as u32,
-        random_paths: p.split(first.split).random_paths,
-    })
+        random_paths: p.split(split).random_paths,
+    }
 }
 
 /// The episodes of one instance: the padded shortest path, then the random paths.
 fn instance_episodes(
     p: &Profile,
-    l: &Loaded,
+    world: &World,
     r: &mut Renderer,
     gs: &GpuScene,
     inst: &Chosen,
     split: Split,
 ) -> Result<Vec<EpisodeRecord>> {
-    let sp = nav::pad_path(&inst.spawn.shortest_path, p.nav.steps);
-    let mut eps = vec![render_episode(
-        p,
-        &l.house,
-        &l.grid,
-        r,
-        gs,
-        inst,
-        PathKind::Shortest,
-        0,
-        &sp,
-    )?];
+    let shortest = EpisodeSpec {
+        instance_id: &inst.instance_id,
+        split,
+        object_id: inst.spawn.object_id,
+        start: inst.spawn.pose,
+        kind: PathKind::Shortest,
+        index: 0,
+        actions: &inst.spawn.shortest_path,
+    };
+    let mut eps = vec![render_episode(world, r, gs, &p.shards, &shortest)?];
     for k in 0..p.split(split).random_paths {
-        let mut rng = Rng::derived(p.seed, &format!("random/{}", inst.instance_id), k as u64);
-        let acts = nav::random_actions(&mut rng, p.nav.steps);
-        eps.push(render_episode(
-            p,
-            &l.house,
-            &l.grid,
-            r,
-            gs,
-            inst,
-            PathKind::Random,
-            k,
-            &acts,
-        )?);
+        let acts = world.random_path(&mut random_path_rng(p, &inst.instance_id, k));
+        let random = EpisodeSpec {
+            kind: PathKind::Random,
+            index: k,
+            actions: &acts,
+            ..shortest
+        };
+        eps.push(render_episode(world, r, gs, &p.shards, &random)?);
     }
     Ok(eps)
 }
 
 fn group_stem(split: Split, g: usize) -> String {
     format!("episodes-{}-{g:05}", split.name())
+}
+
+/// Work counters of a run (summed over groups).
+#[derive(Debug, Clone, Copy, Default)]
+struct GroupStats {
+    kept: usize,
+    written: usize,
+    episodes: u64,
+    frames: u64,
+}
+
+/// What one group of houses produced.
+struct GroupOutput {
+    group: usize,
+    instances: Vec<InstanceRecord>,
+    files: Vec<FileEntry>,
+    stats: GroupStats,
+}
+
+/// A split's houses, their chosen instances and the run's shared pieces.
+struct SplitJob<'a> {
+    p: &'a Profile,
+    split: Split,
+    ids: &'a [String],
+    chosen: &'a [Vec<Chosen>],
+    opts: &'a GenerateOptions,
+    renders: &'a RendererPool,
+    progress: &'a dyn Progress,
+}
+
+impl SplitJob<'_> {
+    fn episodes_per_instance(&self) -> u64 {
+        1 + self.p.split(self.split).random_paths as u64
+    }
+
+    /// Renders (or keeps, when finished earlier) the episode file of group `g`.
+    fn run_group(&self, g: usize, houses: &[usize]) -> Result<GroupOutput> {
+        let per_inst = self.episodes_per_instance();
+        let expect: u64 = houses
+            .iter()
+            .map(|&h| self.chosen[h].len() as u64 * per_inst)
+            .sum();
+        let stem = group_stem(self.split, g);
+        let done = self.opts.out.join(format!("{stem}-00000.parquet"));
+        let mut out = GroupOutput {
+            group: g,
+            instances: Vec::new(),
+            files: Vec::new(),
+            stats: GroupStats::default(),
+        };
+        if read_file_info(&done).ok().is_some_and(|i| i.rows == expect) {
+            // Finished earlier: keep the file; only shard 1 needs the instance rows, rebuilt
+            // cheaply from first-frame masks.
+            if self.opts.shard.k == 1 {
+                for &h in houses {
+                    out.instances.extend(self.instances_without_rgb(h)?);
+                }
+            }
+            self.progress.inc(expect / per_inst.max(1));
+            out.stats.kept = 1;
+            return Ok(out);
+        }
+        let mut w = ShardWriter::<EpisodeRecord>::with_stem(
+            &self.opts.out,
+            self.split,
+            &stem,
+            WriterOptions::from_config(&self.p.shards),
+        )?;
+        for &h in houses {
+            let world = World::generate(self.p, &self.ids[h])?;
+            self.renders.with(|r| {
+                let gs = r.upload(&build_scene(&world.house))?;
+                for inst in &self.chosen[h] {
+                    let eps = instance_episodes(self.p, &world, r, &gs, inst, self.split)?;
+                    let first = FirstView::of_episode(&eps[0])?;
+                    out.instances
+                        .push(instance_record(self.p, self.split, inst, &first));
+                    for ep in eps {
+                        out.stats.frames += ep.frames.len() as u64;
+                        out.stats.episodes += 1;
+                        w.append(ep)?;
+                    }
+                    self.progress.inc(1);
+                }
+                Ok(())
+            })?;
+        }
+        out.files = w.finish()?;
+        out.stats.written = 1;
+        Ok(out)
+    }
+
+    /// Instance rows of house `h` without rendering its episodes (kept groups, or other
+    /// shards' groups): the first frame's masks rendered alone.
+    fn instances_without_rgb(&self, h: usize) -> Result<Vec<InstanceRecord>> {
+        let chosen = &self.chosen[h];
+        if chosen.is_empty() {
+            return Ok(Vec::new());
+        }
+        let world = World::generate(self.p, &self.ids[h])?;
+        self.renders.with(|r| {
+            let gs = r.upload(&build_scene(&world.house))?;
+            chosen
+                .iter()
+                .map(|inst| {
+                    let s = &inst.spawn;
+                    let m = r.target_masks(&gs, &self.p.camera, &s.pose, s.object_id)?;
+                    Ok(instance_record(
+                        self.p,
+                        self.split,
+                        inst,
+                        &FirstView::of_masks(&m),
+                    ))
+                })
+                .collect()
+        })
+    }
+
+    /// The whole split's instance rows, in house order.
+    fn all_instances(&self, pool: &rayon::ThreadPool) -> Result<Vec<InstanceRecord>> {
+        use rayon::prelude::*;
+        let per: Vec<Vec<InstanceRecord>> = pool.install(|| {
+            (0..self.ids.len())
+                .into_par_iter()
+                .map(|h| self.instances_without_rgb(h))
+                .collect::<Result<_>>()
+        })?;
+        Ok(per.into_iter().flatten().collect())
+    }
+}
+
+/// Writes a split's instance table.
+fn write_instances(
+    p: &Profile,
+    split: Split,
+    out: &Path,
+    rows: impl IntoIterator<Item = InstanceRecord>,
+) -> Result<Vec<FileEntry>> {
+    let mut w =
+        ShardWriter::<InstanceRecord>::new(out, split, WriterOptions::from_config(&p.shards))?;
+    for r in rows {
+        w.append(r)?;
+    }
+    w.finish()
 }
 
 /// Generates (or resumes) the dataset part described by `opts`.
@@ -443,163 +503,67 @@ pub fn generate(
     let mut manifest = Manifest::new(p);
     for &split in &opts.splits {
         let ids = lists.for_profile(p, split)?;
-        progress.start(&format!("{} spawns", split.name()), ids.len() as u64);
-        let t_spawn = std::time::Instant::now();
-        let plans: Vec<HouseSpawns> = pool.install(|| {
-            ids.par_iter()
-                .map(|id| {
-                    let r = house_plan(p, split, id, opts, &renders);
-                    progress.inc(1);
-                    r
-                })
-                .collect::<Result<_>>()
-        })?;
-        progress.finish();
-        report.spawn_seconds += t_spawn.elapsed().as_secs_f64();
-        let t_eps = std::time::Instant::now();
-        let mut rej = Rejections::default();
-        plans.iter().for_each(|h| rej.add(&h.rejections));
-        report.rejections.insert(split.name().into(), rej);
-        report.houses.insert(split.name().into(), ids.len());
-        let chosen = choose(split, &plans, p)?;
-        let n_inst: usize = chosen.iter().map(|v| v.len()).sum();
-        report.instances.insert(split.name().into(), n_inst as u64);
+        let chosen = plan_split(p, split, &ids, opts, &renders, &pool, progress, &mut report)?;
         if opts.plan_only {
             continue;
         }
-        let per = houses_per_group(p, split);
+        let job = SplitJob {
+            p,
+            split,
+            ids: &ids,
+            chosen: &chosen,
+            opts,
+            renders: &renders,
+            progress,
+        };
+        let t_eps = std::time::Instant::now();
         let groups: Vec<(usize, Vec<usize>)> = (0..ids.len())
             .collect::<Vec<_>>()
-            .chunks(per)
+            .chunks(houses_per_group(p, split))
             .enumerate()
             .filter(|(g, _)| opts.shard.owns(*g))
             .map(|(g, h)| (g, h.to_vec()))
             .collect();
-        let eps_per_inst = 1 + p.split(split).random_paths as u64;
-        let todo_inst: usize = groups
+        let todo: usize = groups
             .iter()
             .flat_map(|(_, hs)| hs.iter().map(|&h| chosen[h].len()))
             .sum();
         progress.start(
             &format!("{} episodes", split.name()),
-            todo_inst as u64 * eps_per_inst,
+            todo as u64 * job.episodes_per_instance(),
         );
-        let instance_rows: Mutex<Vec<(usize, Vec<InstanceRecord>)>> = Mutex::new(Vec::new());
-        let files: Mutex<Vec<FileEntry>> = Mutex::new(Vec::new());
-        let stats: Mutex<(usize, usize, u64, u64)> = Mutex::new((0, 0, 0, 0));
-        pool.install(|| {
-            groups.par_iter().try_for_each(|(g, houses)| -> Result<()> {
-                let expect: u64 = houses
-                    .iter()
-                    .map(|&h| chosen[h].len() as u64 * eps_per_inst)
-                    .sum();
-                let stem = group_stem(split, *g);
-                let done = opts.out.join(format!("{stem}-00000.parquet"));
-                let kept = read_file_info(&done).ok().filter(|i| i.rows == expect);
-                let mut inst_rows = Vec::new();
-                if kept.is_some() {
-                    // Finished earlier: keep the file, rebuild the instance rows cheaply from the
-                    // first frames (masks only, no RGB) — only shard 1 needs them.
-                    if opts.shard.k == 1 {
-                        for &h in houses {
-                            inst_rows.extend(instances_without_rgb(
-                                p, split, &ids[h], &chosen[h], &renders,
-                            )?);
-                        }
-                    }
-                    progress.inc(expect / eps_per_inst.max(1));
-                    let mut s = stats.lock().map_err(|_| Error::Render("poisoned".into()))?;
-                    s.0 += 1;
-                } else {
-                    let mut w = ShardWriter::<EpisodeRecord>::with_stem(
-                        &opts.out,
-                        split,
-                        &stem,
-                        WriterOptions::from_config(&p.shards),
-                    )?;
-                    let mut frames = 0u64;
-                    let mut eps = 0u64;
-                    for &h in houses {
-                        let l = load(p, &ids[h])?;
-                        renders.with(|r| {
-                            let gs = r.upload(&build_scene(&l.house))?;
-                            for inst in &chosen[h] {
-                                let e = instance_episodes(p, &l, r, &gs, inst, split)?;
-                                inst_rows.push(instance_record(p, inst, &e[0])?);
-                                for ep in e {
-                                    frames += ep.frames.len() as u64;
-                                    eps += 1;
-                                    w.append(ep)?;
-                                }
-                                progress.inc(1);
-                            }
-                            Ok(())
-                        })?;
-                    }
-                    let f = w.finish()?;
-                    files
-                        .lock()
-                        .map_err(|_| Error::Render("poisoned".into()))?
-                        .extend(f);
-                    let mut s = stats.lock().map_err(|_| Error::Render("poisoned".into()))?;
-                    s.1 += 1;
-                    s.2 += eps;
-                    s.3 += frames;
-                }
-                instance_rows
-                    .lock()
-                    .map_err(|_| Error::Render("poisoned".into()))?
-                    .push((*g, inst_rows));
-                Ok(())
-            })
+        let mut outputs: Vec<GroupOutput> = pool.install(|| {
+            groups
+                .par_iter()
+                .map(|(g, houses)| job.run_group(*g, houses))
+                .collect::<Result<_>>()
         })?;
         progress.finish();
-        let (kept, written, eps, frames) =
-            *stats.lock().map_err(|_| Error::Render("poisoned".into()))?;
         report.episode_seconds += t_eps.elapsed().as_secs_f64();
-        report.groups_kept += kept;
-        report.groups_written += written;
-        report.episodes_written += eps;
-        report.frames_rendered += frames;
-        // Kept groups' files are listed again with fresh checksums.
-        let mut entries = files
-            .into_inner()
-            .map_err(|_| Error::Render("poisoned".into()))?;
-        for (g, _) in &groups {
-            let name = format!("{}-00000.parquet", group_stem(split, *g));
-            if !entries.iter().any(|e| e.name == name) {
-                entries.push(file_entry(&opts.out, &name, "episodes", split)?);
+        outputs.sort_by_key(|o| o.group);
+        let mut entries = Vec::new();
+        for o in &mut outputs {
+            report.groups_kept += o.stats.kept;
+            report.groups_written += o.stats.written;
+            report.episodes_written += o.stats.episodes;
+            report.frames_rendered += o.stats.frames;
+            if o.files.is_empty() {
+                // A kept group's file is listed again with a fresh checksum.
+                let name = format!("{}-00000.parquet", group_stem(split, o.group));
+                o.files
+                    .push(file_entry(&opts.out, &name, TableKind::Episodes, split)?);
             }
+            entries.append(&mut o.files);
         }
         if opts.shard.k == 1 {
-            let mut rows = instance_rows
-                .into_inner()
-                .map_err(|_| Error::Render("poisoned".into()))?;
-            if opts.shard.n == 1 {
-                rows.sort_by_key(|(g, _)| *g);
-                let mut w = ShardWriter::<InstanceRecord>::new(
-                    &opts.out,
-                    split,
-                    WriterOptions::from_config(&p.shards),
-                )?;
-                for r in rows.into_iter().flat_map(|(_, v)| v) {
-                    w.append(r)?;
-                }
-                entries.extend(w.finish()?);
+            // Part 1 writes the instance table of the whole split; a sharded run renders the
+            // first frames of the other parts' houses for it.
+            let rows = if opts.shard.n == 1 {
+                outputs.into_iter().flat_map(|o| o.instances).collect()
             } else {
-                // A sharded run's part 1 writes the instance table of the whole split.
-                drop(rows);
-                let all = all_instances(p, split, &ids, &chosen, &renders, &pool)?;
-                let mut w = ShardWriter::<InstanceRecord>::new(
-                    &opts.out,
-                    split,
-                    WriterOptions::from_config(&p.shards),
-                )?;
-                for r in all {
-                    w.append(r)?;
-                }
-                entries.extend(w.finish()?);
-            }
+                job.all_instances(&pool)?
+            };
+            entries.extend(write_instances(p, split, &opts.out, rows)?);
         }
         manifest.add_files(entries);
     }
@@ -612,76 +576,43 @@ pub fn generate(
     Ok(report)
 }
 
-/// Instance rows of houses whose episodes this run does not render (kept groups, or other
-/// shards' groups): the first frame's masks rendered alone.
-fn instances_without_rgb(
-    p: &Profile,
-    split: Split,
-    id: &str,
-    chosen: &[Chosen],
-    renders: &RendererPool,
-) -> Result<Vec<InstanceRecord>> {
-    if chosen.is_empty() {
-        return Ok(Vec::new());
-    }
-    let l = load(p, id)?;
-    renders.with(|r| {
-        let gs = r.upload(&build_scene(&l.house))?;
-        chosen
-            .iter()
-            .map(|inst| {
-                let m = r.target_masks(&gs, &p.camera, &inst.spawn.pose, inst.spawn.object_id)?;
-                let first = EpisodeRecord {
-                    episode_id: String::new(),
-                    instance_id: inst.instance_id.clone(),
-                    split,
-                    house_id: id.to_string(),
-                    path_kind: PathKind::Shortest,
-                    path_index: 0,
-                    frames: Vec::new(),
-                    poses: vec![inst.spawn.pose],
-                    actions: Vec::new(),
-                    collided: Vec::new(),
-                    distance_m: Vec::new(),
-                    visible_mask: vec![Rle::encode(
-                        &m.visible.data,
-                        m.visible.width,
-                        m.visible.height,
-                    )?],
-                    amodal_mask: vec![Rle::encode(
-                        &m.amodal.data,
-                        m.amodal.width,
-                        m.amodal.height,
-                    )?],
-                    visible_box: vec![box_f(m.visible_box)],
-                    amodal_box: vec![box_f(m.amodal_box)],
-                    visibility: vec![m.visibility],
-                };
-                instance_record(p, inst, &first)
-            })
-            .collect()
-    })
-}
-
-fn all_instances(
+/// Samples (or reads) every house's spawn plan of a split and allocates the quota.
+#[allow(clippy::too_many_arguments)]
+fn plan_split(
     p: &Profile,
     split: Split,
     ids: &[String],
-    chosen: &[Vec<Chosen>],
+    opts: &GenerateOptions,
     renders: &RendererPool,
     pool: &rayon::ThreadPool,
-) -> Result<Vec<InstanceRecord>> {
+    progress: &dyn Progress,
+    report: &mut GenerateReport,
+) -> Result<Vec<Vec<Chosen>>> {
     use rayon::prelude::*;
-    let per: Vec<Vec<InstanceRecord>> = pool.install(|| {
-        (0..ids.len())
-            .into_par_iter()
-            .map(|h| instances_without_rgb(p, split, &ids[h], &chosen[h], renders))
+    progress.start(&format!("{} spawns", split.name()), ids.len() as u64);
+    let t_spawn = std::time::Instant::now();
+    let plans: Vec<HouseSpawns> = pool.install(|| {
+        ids.par_iter()
+            .map(|id| {
+                let r = house_plan(p, split, id, opts, renders);
+                progress.inc(1);
+                r
+            })
             .collect::<Result<_>>()
     })?;
-    Ok(per.into_iter().flatten().collect())
+    progress.finish();
+    report.spawn_seconds += t_spawn.elapsed().as_secs_f64();
+    let mut rej = Rejections::default();
+    plans.iter().for_each(|h| rej.add(&h.rejections));
+    report.rejections.insert(split.name().into(), rej);
+    report.houses.insert(split.name().into(), ids.len());
+    let chosen = choose(split, &plans, p)?;
+    let n: usize = chosen.iter().map(|v| v.len()).sum();
+    report.instances.insert(split.name().into(), n as u64);
+    Ok(chosen)
 }
 
-fn file_entry(dir: &Path, name: &str, table: &str, split: Split) -> Result<FileEntry> {
+fn file_entry(dir: &Path, name: &str, table: TableKind, split: Split) -> Result<FileEntry> {
     let path = dir.join(name);
     let info = read_file_info(&path)?;
     let bytes = std::fs::metadata(&path)
@@ -689,7 +620,7 @@ fn file_entry(dir: &Path, name: &str, table: &str, split: Split) -> Result<FileE
         .len();
     Ok(FileEntry {
         name: name.to_string(),
-        table: table.to_string(),
+        table,
         split,
         rows: info.rows,
         bytes,

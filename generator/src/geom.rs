@@ -74,6 +74,31 @@ impl Rect {
         let dz = (self.z0 - z).max(0.0).max(z - self.z1);
         (dx * dx + dz * dz).sqrt()
     }
+    /// True when the segment a → b meets the rectangle (closed; slab test, exact).
+    pub fn intersects_segment(&self, a: (f32, f32), b: (f32, f32)) -> bool {
+        let (mut t0, mut t1) = (0.0f32, 1.0f32);
+        for (p, d, lo, hi) in [
+            (a.0, b.0 - a.0, self.x0, self.x1),
+            (a.1, b.1 - a.1, self.z0, self.z1),
+        ] {
+            if d == 0.0 {
+                if p < lo || p > hi {
+                    return false;
+                }
+                continue;
+            }
+            let (mut u, mut v) = ((lo - p) / d, (hi - p) / d);
+            if u > v {
+                std::mem::swap(&mut u, &mut v);
+            }
+            t0 = t0.max(u);
+            t1 = t1.min(v);
+            if t0 > t1 {
+                return false;
+            }
+        }
+        true
+    }
     /// Smallest rectangle holding both.
     pub fn union(&self, o: &Rect) -> Rect {
         Rect {
@@ -98,5 +123,23 @@ mod tests {
         assert_eq!(a.dist(1.0, 0.5), 0.0);
         assert!((a.dist(3.0, 2.0) - 2f32.sqrt()).abs() < 1e-6);
         assert!(a.expand(0.5).contains_rect(&a, 0.0));
+        assert!(a.intersects_segment((-1.0, 0.5), (3.0, 0.5)), "crosses");
+        assert!(a.intersects_segment((1.0, 0.5), (1.5, 0.6)), "inside");
+        assert!(
+            !a.intersects_segment((-1.0, 2.0), (3.0, 1.5)),
+            "passes above"
+        );
+        assert!(
+            !a.intersects_segment((-1.0, -1.0), (-0.5, 3.0)),
+            "passes left"
+        );
+        assert!(
+            a.intersects_segment((-1.0, -1.0), (3.0, 2.0)),
+            "diagonal through"
+        );
+        assert!(
+            !a.intersects_segment((2.5, -1.0), (2.5, 3.0)),
+            "vertical, outside"
+        );
     }
 }

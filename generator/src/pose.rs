@@ -60,6 +60,13 @@ impl Pose {
     }
 }
 
+impl std::fmt::Display for Pose {
+    /// The `X,Z,YAW` form [`Pose::parse`] reads.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.3},{:.3},{:.1}", self.x, self.z, self.yaw_deg)
+    }
+}
+
 /// Normalises degrees to [0, 360).
 pub fn normalize_deg(d: f32) -> f32 {
     let r = d.rem_euclid(360.0);

@@ -1,6 +1,7 @@
 //! Spawn sampling (SPEC §4): agent poses 3–6 m from a target, facing it with an offset that
 //! keeps it in view, visibility (visible px / amodal px, from real renders) ≥ 0.2, a reachable
-//! goal set; at most 6 per category per house; easy/hard by visibility.
+//! goal set whose last frame sees the target; at most 6 per category per house, half of them
+//! hard (visibility < 0.5) where the house allows.
 //!
 //! Sampling is house-local and deterministic: per house and category it draws candidates from
 //! the stream `(seed, "spawn/<split>/<house>/<category>")` until `max_per_category_per_house`
@@ -8,15 +9,17 @@
 //! is decided afterwards by [`allocate`], from the candidate counts alone, so that every split
 //! meets its quota exactly.
 use crate::actions::Action;
+use crate::bbox::PixelBox;
 use crate::camera::CameraConfig;
 use crate::categories::Category;
 use crate::error::Result;
-use crate::house::HouseSpec;
-use crate::nav::{self, Goal, NavGrid};
+use crate::nav;
 use crate::pose::Pose;
 use crate::profile::{Profile, Split};
 use crate::render::{GpuScene, Renderer, TargetMasks};
 use crate::rng::Rng;
+use crate::shards::schema::Difficulty;
+use crate::world::World;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -24,6 +27,13 @@ use std::collections::BTreeMap;
 pub const ATTEMPTS_PER_CATEGORY: usize = 240;
 /// Poses rendered per mask batch.
 const BATCH: usize = 16;
+/// Yaw offset of a draw that wants an easy view, as a fraction of half the horizontal field of
+/// view: the target's centre stays well inside the frame.
+const EASY_YAW: (f32, f32) = (0.0, 0.8);
+/// Yaw offset of a draw that wants a hard view: the centre near or past the frame's edge, so
+/// the target is partly out of the image (the paper's third kind of hard view, beside
+/// occluders); visibility ≥ 0.2 still keeps it in view.
+const HARD_YAW: (f32, f32) = (0.6, 1.15);
 
 /// An accepted spawn: everything about an instance except its rendered episodes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,11 +55,18 @@ pub struct Spawn {
     /// Amodal pixels on the canvas.
     pub amodal_area: u64,
     /// b_0: box of the visible region in I_0 (image pixels, exclusive ends).
-    pub visible_box: [i32; 4],
+    pub visible_box: PixelBox,
     /// Amodal box (image pixel coordinates; may leave the image).
-    pub amodal_box: [i32; 4],
+    pub amodal_box: PixelBox,
     /// The unpadded shortest path to the goal set.
     pub shortest_path: Vec<Action>,
+}
+
+impl Spawn {
+    /// Easy or hard under the profile's threshold.
+    pub fn difficulty(&self, hard_below: f32) -> Difficulty {
+        Difficulty::of(self.visibility, hard_below)
+    }
 }
 
 /// Why candidates were rejected (counted per house, summed per split).
@@ -61,6 +78,10 @@ pub struct Rejections {
     pub low_visibility: u64,
     /// Goal set unreachable or search budget exhausted.
     pub unreachable: u64,
+    /// A shortest path within T steps whose last frame shows nothing of the target (furniture
+    /// in the way; walls are already excluded by the goal set).
+    #[serde(default)]
+    pub hidden_at_goal: u64,
 }
 
 impl Rejections {
@@ -69,14 +90,16 @@ impl Rejections {
         self.no_free_pose += o.no_free_pose;
         self.low_visibility += o.low_visibility;
         self.unreachable += o.unreachable;
+        self.hidden_at_goal += o.hidden_at_goal;
     }
     /// Total rejected draws.
     pub fn total(&self) -> u64 {
-        self.no_free_pose + self.low_visibility + self.unreachable
+        self.no_free_pose + self.low_visibility + self.unreachable + self.hidden_at_goal
     }
 }
 
-/// A house's accepted candidates per category, in acceptance order.
+/// A house's accepted candidates per category, hard and easy interleaved (hard first), so that
+/// any prefix the allocation takes is balanced as far as the house allows.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct HouseSpawns {
     /// House id.
@@ -87,32 +110,66 @@ pub struct HouseSpawns {
     pub rejections: Rejections,
 }
 
-fn goal_of(profile: &Profile, house: &HouseSpec, object_id: u32) -> Option<Goal> {
-    let o = house.object_by_id(object_id)?;
-    Some(Goal::for_target(o, profile))
+/// A drawn pose with its wanted difficulty.
+struct Draw {
+    object_id: u32,
+    pose: Pose,
+    wants_hard: bool,
+}
+
+/// Accepted candidates of one category, by difficulty, plus the ones that came out the other
+/// way than wanted (used only when a class runs short).
+#[derive(Default)]
+struct Pools {
+    hard: Vec<Spawn>,
+    easy: Vec<Spawn>,
+}
+
+impl Pools {
+    fn done(&self, want: usize) -> bool {
+        self.hard.len() >= want.div_ceil(2) && self.easy.len() >= want / 2
+    }
+    /// Interleaves hard and easy (hard first), then whatever is left of the longer pool.
+    fn into_candidates(self, want: usize) -> Vec<Spawn> {
+        let (mut h, mut e) = (self.hard.into_iter(), self.easy.into_iter());
+        let mut out = Vec::with_capacity(want);
+        while out.len() < want {
+            match (h.next(), e.next()) {
+                (None, None) => break,
+                (a, b) => out.extend(a.into_iter().chain(b)),
+            }
+        }
+        out.truncate(want);
+        out
+    }
 }
 
 /// Samples a house's spawn candidates for one split.
+///
+/// Draws alternate between wanting a hard and an easy view (different yaw offsets); a candidate
+/// must have visibility ≥ `min_visibility`, a reachable goal set and — when its shortest path
+/// ends within T — some of the target visible in its last frame.
 pub fn sample_house(
     profile: &Profile,
     split: Split,
-    house: &HouseSpec,
-    grid: &NavGrid,
+    world: &World,
     renderer: &mut Renderer,
     scene: &GpuScene,
 ) -> Result<HouseSpawns> {
     let cam: &CameraConfig = &profile.camera;
     let sp = &profile.spawn;
+    let house = &world.house;
     let want = sp.max_per_category_per_house as usize;
+    let half = cam.hfov_deg / 2.0;
     let mut out = HouseSpawns {
         house_id: house.id.clone(),
         ..Default::default()
     };
     for c in Category::ALL {
         let targets: Vec<_> = house.targets(c).collect();
-        let mut accepted = Vec::new();
+        let mut pools = Pools::default();
         if targets.is_empty() {
-            out.candidates.insert(c, accepted);
+            out.candidates.insert(c, Vec::new());
             continue;
         }
         let mut rng = Rng::derived(
@@ -121,46 +178,34 @@ pub fn sample_house(
             0,
         );
         let mut drawn = 0;
-        while accepted.len() < want && drawn < ATTEMPTS_PER_CATEGORY {
+        while !pools.done(want) && drawn < ATTEMPTS_PER_CATEGORY {
             // A batch of draws, rendered together; accepted in draw order.
-            let mut batch: Vec<(u32, Pose)> = Vec::new();
+            let mut batch: Vec<Draw> = Vec::new();
             while batch.len() < BATCH && drawn < ATTEMPTS_PER_CATEGORY {
                 drawn += 1;
                 let o = targets[drawn % targets.len()];
-                let centre = (o.center[0], o.center[1]);
-                // Keep the target in view: offset within 80% of the half field of view.
-                let jitter = cam.hfov_deg / 2.0 * 0.8;
+                let wants_hard = drawn % 2 == 1;
+                let (lo, hi) = if wants_hard { HARD_YAW } else { EASY_YAW };
                 match nav::sample_pose_near(
-                    grid,
+                    &world.grid,
                     &mut rng,
-                    centre,
-                    sp.min_dist_m,
-                    sp.max_dist_m,
-                    jitter,
+                    (o.center[0], o.center[1]),
+                    (sp.min_dist_m, sp.max_dist_m),
+                    (lo * half, hi * half),
                     1,
                 ) {
-                    Some(p) => batch.push((o.id(), p)),
+                    Some(pose) => batch.push(Draw {
+                        object_id: o.id(),
+                        pose,
+                        wants_hard,
+                    }),
                     None => out.rejections.no_free_pose += 1,
                 }
             }
-            // Render per target object (one mask batch per object).
-            let mut masks: Vec<Option<TargetMasks>> = vec![None; batch.len()];
-            for o in &targets {
-                let idx: Vec<usize> = (0..batch.len()).filter(|&i| batch[i].0 == o.id()).collect();
-                if idx.is_empty() {
-                    continue;
-                }
-                let poses: Vec<Pose> = idx.iter().map(|&i| batch[i].1).collect();
-                let ms = renderer.target_masks_batch(scene, cam, &poses, o.id())?;
-                for (i, m) in idx.into_iter().zip(ms) {
-                    masks[i] = Some(m);
-                }
-            }
-            for ((oid, pose), m) in batch.into_iter().zip(masks) {
-                if accepted.len() >= want {
-                    break;
-                }
-                let Some(m) = m else { continue };
+            let masks = masks_per_target(renderer, scene, cam, &batch, |d| d.pose)?;
+            // Candidates that pass visibility and planning; their goal frames are checked next.
+            let mut planned = Vec::new();
+            for (d, m) in batch.into_iter().zip(masks) {
                 let (Some(vb), Some(ab)) = (m.visible_box, m.amodal_box) else {
                     out.rejections.low_visibility += 1;
                     continue;
@@ -169,41 +214,114 @@ pub fn sample_house(
                     out.rejections.low_visibility += 1;
                     continue;
                 }
-                let Some(goal) = goal_of(profile, house, oid) else {
-                    continue;
-                };
-                let path = match nav::shortest_path(
-                    grid,
-                    pose,
-                    &goal,
-                    &profile.actions,
-                    nav::PLAN_QUANTUM_M,
-                    nav::PLAN_BUDGET,
-                ) {
+                let is_hard = Difficulty::of(m.visibility, sp.hard_below) == Difficulty::Hard;
+                let pool = if is_hard { &pools.hard } else { &pools.easy };
+                if pool.len() >= want {
+                    continue; // this class is full; no need to plan
+                }
+                let goal = world.goal(d.object_id)?;
+                let path = match world.plan(d.pose, &goal) {
                     Ok(p) => p,
                     Err(_) => {
                         out.rejections.unreachable += 1;
                         continue;
                     }
                 };
-                accepted.push(Spawn {
-                    house_id: house.id.clone(),
-                    object_id: oid,
-                    category: c,
-                    pose,
-                    distance_m: pose.dist_to(goal.center.0, goal.center.1),
-                    visibility: m.visibility,
-                    visible_area: m.visible_area,
-                    amodal_area: m.amodal_area,
-                    visible_box: vb,
-                    amodal_box: ab,
-                    shortest_path: path,
+                let end = (path.len() <= world.steps()).then(|| {
+                    *world
+                        .trajectory(d.pose, &path)
+                        .poses
+                        .last()
+                        .unwrap_or(&d.pose)
                 });
+                planned.push((
+                    d.wants_hard,
+                    end,
+                    Spawn {
+                        house_id: house.id.clone(),
+                        object_id: d.object_id,
+                        category: c,
+                        pose: d.pose,
+                        distance_m: d.pose.dist_to(goal.center.0, goal.center.1),
+                        visibility: m.visibility,
+                        visible_area: m.visible_area,
+                        amodal_area: m.amodal_area,
+                        visible_box: vb,
+                        amodal_box: ab,
+                        shortest_path: path,
+                    },
+                ));
+            }
+            let ends: Vec<(u32, Pose)> = planned
+                .iter()
+                .filter_map(|(_, e, s)| e.map(|p| (s.object_id, p)))
+                .collect();
+            let end_masks = masks_per_target(renderer, scene, cam, &ends, |e| e.1)?;
+            let mut end_vis = end_masks.into_iter().map(|m| m.visible_area);
+            for (_, end, s) in planned {
+                if end.is_some() && end_vis.next() == Some(0) {
+                    out.rejections.hidden_at_goal += 1;
+                    continue;
+                }
+                let pool = match s.difficulty(sp.hard_below) {
+                    Difficulty::Hard => &mut pools.hard,
+                    Difficulty::Easy => &mut pools.easy,
+                };
+                if pool.len() < want {
+                    pool.push(s);
+                }
             }
         }
-        out.candidates.insert(c, accepted);
+        out.candidates.insert(c, pools.into_candidates(want));
     }
     Ok(out)
+}
+
+/// Target masks of many (object, pose) items, one render batch per target object, in item order.
+fn masks_per_target<T>(
+    renderer: &mut Renderer,
+    scene: &GpuScene,
+    cam: &CameraConfig,
+    items: &[T],
+    pose: impl Fn(&T) -> Pose,
+) -> Result<Vec<TargetMasks>>
+where
+    T: HasObject,
+{
+    let mut out: Vec<Option<TargetMasks>> = vec![None; items.len()];
+    let mut ids: Vec<u32> = items.iter().map(|i| i.object_id()).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    for id in ids {
+        let idx: Vec<usize> = (0..items.len())
+            .filter(|&i| items[i].object_id() == id)
+            .collect();
+        let poses: Vec<Pose> = idx.iter().map(|&i| pose(&items[i])).collect();
+        for (i, m) in idx
+            .into_iter()
+            .zip(renderer.target_masks_batch(scene, cam, &poses, id)?)
+        {
+            out[i] = Some(m);
+        }
+    }
+    out.into_iter()
+        .map(|m| m.ok_or_else(|| crate::error::Error::Render("missing target mask".into())))
+        .collect()
+}
+
+/// Something rendered for one target object.
+trait HasObject {
+    fn object_id(&self) -> u32;
+}
+impl HasObject for Draw {
+    fn object_id(&self) -> u32 {
+        self.object_id
+    }
+}
+impl HasObject for (u32, Pose) {
+    fn object_id(&self) -> u32 {
+        self.0
+    }
 }
 
 /// Decides how many instances of each category every house contributes so that the split's

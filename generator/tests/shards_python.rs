@@ -39,7 +39,11 @@ fn python_reads_the_shards() {
     let keep = std::env::var_os("EVR_SHARDS_KEEP").map(PathBuf::from);
     let dir = keep.as_deref().unwrap_or(tmp.path());
     let m = write_synthetic_dataset(&profile, dir, 3).unwrap();
-    assert!(m.files.iter().any(|f| f.table == "episodes" && f.rows > 0));
+    assert!(
+        m.files
+            .iter()
+            .any(|f| f.table == evr_generator::shards::TableKind::Episodes && f.rows > 0)
+    );
     verify_dataset(dir).unwrap();
     let script = workspace().join("tests/python/read_shards.py");
     let out = Command::new(&py)
@@ -53,4 +57,60 @@ fn python_reads_the_shards() {
     eprintln!("{stderr}");
     assert!(out.status.success(), "read_shards.py failed: {stderr}");
     assert!(stdout.contains("OK"), "{stdout}");
+}
+
+/// `Mask::iou`, `Mask::iou_within` (occluded region) and `PixelBox::iou` on the synthetic
+/// dataset's masks agree with pycocotools.
+#[test]
+fn ious_match_pycocotools() {
+    use evr_generator::mask::Mask;
+    use evr_generator::shards::read::read_file;
+    use evr_generator::shards::schema::EpisodeRecord;
+    let py = python();
+    let profile = Profile::resolve("fixture", &workspace().join("manifests")).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let m = write_synthetic_dataset(&profile, tmp.path(), 3).unwrap();
+    let border = profile.camera.border;
+    let mut cases = Vec::new();
+    for f in m
+        .files
+        .iter()
+        .filter(|f| f.table == evr_generator::shards::TableKind::Episodes)
+    {
+        let eps: Vec<EpisodeRecord> = read_file(&tmp.path().join(&f.name)).unwrap();
+        for e in &eps {
+            for i in 0..e.frames.len().saturating_sub(1) {
+                // Amodal masks of consecutive frames, and frame i's occluded region.
+                let a = Mask::from_rle(&e.amodal_mask[i]).unwrap();
+                let b = Mask::from_rle(&e.amodal_mask[i + 1]).unwrap();
+                let vis = Mask::from_rle(&e.visible_mask[i + 1]).unwrap();
+                let occ = b.occluded_region(&vis, border);
+                let (ba, bb) = (e.amodal_box[i], e.amodal_box[i + 1]);
+                cases.push(serde_json::json!({
+                    "a": a.to_rle().unwrap(),
+                    "b": b.to_rle().unwrap(),
+                    "occ": occ.to_rle().unwrap(),
+                    "box_a": ba,
+                    "box_b": bb,
+                    "mask_iou": a.iou(&b),
+                    "box_iou": ba.iou(&bb),
+                    "occ_iou": a.iou_within(&b, &occ),
+                }));
+            }
+        }
+    }
+    assert!(cases.len() > 10, "only {} cases", cases.len());
+    let path = tmp.path().join("cases.json");
+    std::fs::write(&path, serde_json::to_vec(&cases).unwrap()).unwrap();
+    let out = Command::new(&py)
+        .arg(workspace().join("tests/python/check_iou.py"))
+        .arg(&path)
+        .output()
+        .expect("run the venv python");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "check_iou.py failed: {stderr}{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
 }

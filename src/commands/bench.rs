@@ -1,9 +1,9 @@
 //! `evr bench …`: benchmarks whose last output line is one JSON object.
 use anyhow::Result;
-use evr_generator::house::HouseSpec;
-use evr_generator::nav::{self, Goal, NavGrid};
+use evr_generator::nav;
 use evr_generator::profile::{HouseLists, Profile, Split};
 use evr_generator::rng::Rng;
+use evr_generator::world::World;
 use rayon::prelude::*;
 use std::path::Path;
 use std::time::Instant;
@@ -122,8 +122,8 @@ fn render_bench(
     let ids = HouseLists::load(manifests)?.for_profile(&profile, Split::Train)?;
     let mut reports = Vec::new();
     for id in ids.iter().take(n_houses.max(1)) {
-        let h = HouseSpec::generate(profile.seed, id)?;
-        let g = NavGrid::build(&h, profile.actions.agent_radius_m, profile.nav.cell_m);
+        let w = World::generate(&profile, id)?;
+        let (h, g) = (&w.house, &w.grid);
         let targets: Vec<_> = h
             .objects
             .iter()
@@ -138,9 +138,14 @@ fn render_bench(
             if poses.len() == frames {
                 break;
             }
-            if let Some(p) =
-                nav::sample_pose_near(&g, &mut rng, c, s.min_dist_m, s.max_dist_m, 20.0, 50)
-            {
+            if let Some(p) = nav::sample_pose_near(
+                g,
+                &mut rng,
+                c,
+                (s.min_dist_m, s.max_dist_m),
+                (0.0, 20.0),
+                50,
+            ) {
                 poses.push(p);
             }
         }
@@ -150,7 +155,7 @@ fn render_bench(
             target: Some(target.id()),
         };
         let r = bench(
-            &evr_generator::house::build_scene(&h),
+            &evr_generator::house::build_scene(h),
             &profile.camera,
             &poses,
             &opts,
@@ -193,22 +198,19 @@ fn houses(profile: &str, queries: usize, manifests: &Path) -> Result<()> {
         ids.extend(lists.for_profile(&profile, s)?);
     }
     let t0 = Instant::now();
-    let built: Vec<(HouseSpec, NavGrid)> = ids
+    let built: Vec<World> = ids
         .par_iter()
-        .map(|id| {
-            let h = HouseSpec::generate(profile.seed, id)?;
-            let g = NavGrid::build(&h, profile.actions.agent_radius_m, profile.nav.cell_m);
-            Ok((h, g))
-        })
+        .map(|id| World::generate(&profile, id))
         .collect::<evr_generator::Result<_>>()?;
     let synth_s = t0.elapsed().as_secs_f64();
-    let attempts: u32 = built.iter().map(|(h, _)| h.attempt + 1).sum();
+    let attempts: u32 = built.iter().map(|w| w.house.attempt + 1).sum();
     // Queries: round-robin over houses and their target objects, seeded.
     let mut jobs = Vec::new();
     let mut rng = Rng::derived(profile.seed, "bench/paths", 0);
     let mut k = 0usize;
     while jobs.len() < queries && !built.is_empty() {
-        let (h, g) = &built[k % built.len()];
+        let w = &built[k % built.len()];
+        let (h, g) = (&w.house, &w.grid);
         let targets: Vec<_> = h
             .objects
             .iter()
@@ -217,12 +219,18 @@ fn houses(profile: &str, queries: usize, manifests: &Path) -> Result<()> {
         let o = targets[rng.below(targets.len())];
         let c = (o.center[0], o.center[1]);
         let s = &profile.spawn;
-        let pose = nav::sample_pose_near(g, &mut rng, c, s.min_dist_m, s.max_dist_m, 20.0, 50);
+        let pose = nav::sample_pose_near(
+            g,
+            &mut rng,
+            c,
+            (s.min_dist_m, s.max_dist_m),
+            (0.0, 20.0),
+            50,
+        );
         // Spawns must see their target (visibility ≥ 0.2), so time queries with a wall-free
         // line of sight, like the generator's spawns.
         if let Some(p) = pose.filter(|p| h.wall_line_of_sight((p.x, p.z), c)) {
-            let goal = Goal::for_target(o, &profile);
-            jobs.push((k % built.len(), p, goal));
+            jobs.push((k % built.len(), p, w.goal(o.id())?));
         }
         k += 1;
     }
@@ -231,14 +239,7 @@ fn houses(profile: &str, queries: usize, manifests: &Path) -> Result<()> {
         .par_iter()
         .map(|(hi, p, goal)| {
             let t = Instant::now();
-            let r = nav::shortest_path(
-                &built[*hi].1,
-                *p,
-                goal,
-                &profile.actions,
-                nav::PLAN_QUANTUM_M,
-                nav::PLAN_BUDGET,
-            );
+            let r = built[*hi].plan(*p, goal);
             let len = r.as_ref().map(|a| a.len()).unwrap_or(0);
             (t.elapsed().as_secs_f64() * 1000.0, len, r.is_ok())
         })

@@ -1,11 +1,10 @@
 //! `evr house`: look at one house — spec JSON, top-down map (optionally with a shortest path),
 //! glTF export.
 use anyhow::{Context, Result, anyhow};
-use evr_generator::house::HouseSpec;
-use evr_generator::nav::{self, Goal, NavGrid};
 use evr_generator::pose::Pose;
 use evr_generator::profile::Profile;
 use evr_generator::viz::{TopDown, write_glb};
+use evr_generator::world::World;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `evr house`.
@@ -39,8 +38,8 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let profile = Profile::resolve(&a.profile, manifests)?;
-    let house = HouseSpec::generate(profile.seed, &a.id)?;
-    let grid = NavGrid::build(&house, profile.actions.agent_radius_m, profile.nav.cell_m);
+    let world = World::generate(&profile, &a.id)?;
+    let (house, grid) = (&world.house, &world.grid);
     let s = house.stats();
     println!(
         "{}: {} rooms, {} objects ({} clutter), {:.1} m² floor, {:.1} m² free for the agent",
@@ -55,29 +54,17 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         evr_generator::error::write_atomic(p, house.to_json().as_bytes())?;
     }
     if let Some(p) = &a.gltf {
-        write_glb(&house, p)?;
+        write_glb(house, p)?;
     }
     if let Some(p) = &a.topdown {
-        let mut td = TopDown::new(&house, Some(&grid), a.px_per_m);
+        let mut td = TopDown::new(house, Some(grid), a.px_per_m);
         if let (Some(from), Some(to)) = (&a.from, a.to) {
             let start = Pose::parse(from)
                 .ok_or_else(|| anyhow!("--from: expected X,Z,YAW, got `{from}`"))?;
-            let obj = house
-                .object_by_id(to)
-                .ok_or_else(|| anyhow!("--to: {} has no object with instance id {to}", house.id))?;
-            let goal = Goal::for_target(obj, &profile);
-            let actions = nav::shortest_path(
-                &grid,
-                start,
-                &goal,
-                &profile.actions,
-                nav::PLAN_QUANTUM_M,
-                nav::PLAN_BUDGET,
-            )
-            .with_context(|| format!("shortest path to object {to}"))?;
-            let steps = nav::rollout(&grid, start, &actions, &profile.actions);
-            let mut poses = vec![start];
-            poses.extend(steps.iter().map(|s| s.pose));
+            let actions = world
+                .shortest_path(start, to)
+                .with_context(|| format!("--to {to}"))?;
+            let poses = world.execute(start, &actions).poses;
             td.path(&poses, [20, 60, 220]);
             let names: Vec<&str> = actions.iter().map(|a| a.name()).collect();
             println!(

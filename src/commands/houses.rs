@@ -3,8 +3,8 @@
 use anyhow::Result;
 use evr_generator::categories::Category;
 use evr_generator::house::HouseSpec;
-use evr_generator::nav::NavGrid;
 use evr_generator::profile::{HouseLists, Profile, Split};
+use evr_generator::world::World;
 use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::Path;
@@ -49,9 +49,9 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             .par_iter()
             .progress_with(pb)
             .map(|id| {
-                let h = HouseSpec::generate(profile.seed, id)?;
-                let g = NavGrid::build(&h, profile.actions.agent_radius_m, profile.nav.cell_m);
-                Ok((h, g.free_area_m2()))
+                let w = World::generate(&profile, id)?;
+                let free = w.grid.free_area_m2();
+                Ok((w.house, free))
             })
             .collect::<evr_generator::Result<_>>()?;
         let n = houses.len() as f32;

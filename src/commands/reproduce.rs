@@ -48,22 +48,9 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         s.frames
     );
     tracing::info!("[3/3] statistics");
-    let c = super::stats::counts(&a.out)?;
-    let stats = a.out.join("stats");
-    std::fs::create_dir_all(&stats)?;
-    evr_generator::error::write_atomic(
-        &stats.join("stats.md"),
-        super::stats::markdown(&c).as_bytes(),
-    )?;
-    evr_generator::error::write_atomic(
-        &stats.join("stats.tex"),
-        super::stats::latex(&c).as_bytes(),
-    )?;
-    evr_generator::error::write_atomic(
-        &stats.join("stats.json"),
-        super::stats::json(&c).to_string().as_bytes(),
-    )?;
-    print!("{}", super::stats::markdown(&c));
+    let c = evr_evaluator::dataset_stats::read(&a.out)?;
+    evr_evaluator::dataset_stats::write_report(&c, &a.out.join("stats"))?;
+    print!("{}", evr_evaluator::dataset_stats::markdown(&c));
     println!(
         "{}",
         serde_json::json!({"profile": a.profile, "out": a.out, "instances": s.instances, "episodes": s.episodes,

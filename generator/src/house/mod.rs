@@ -184,8 +184,14 @@ pub struct HouseSpec {
 pub const MAX_ATTEMPTS: u32 = 64;
 
 impl HouseSpec {
-    /// Generates house `id` (`house-NNNN`) of a profile with master seed `seed`.
-    pub fn generate(seed: u64, id: &str) -> Result<HouseSpec> {
+    /// Generates house `id` (`house-NNNN`) of a profile with master seed `seed`: the first
+    /// attempt whose layout is valid and that `navigable` accepts (the navigation check lives
+    /// with the navigation code and the profile's agent; see `world::generate_house`).
+    pub fn generate(
+        seed: u64,
+        id: &str,
+        navigable: &dyn Fn(&HouseSpec) -> std::result::Result<(), String>,
+    ) -> Result<HouseSpec> {
         let index = house_index(id).ok_or_else(|| Error::House {
             id: id.to_string(),
             message: "not a house id like house-0042".into(),
@@ -193,7 +199,7 @@ impl HouseSpec {
         let mut reasons = Vec::new();
         for attempt in 0..MAX_ATTEMPTS {
             let s = crate::rng::derive(seed, &format!("house/{index}"), attempt as u64);
-            match generate_attempt(id, index, s, attempt) {
+            match generate_attempt(id, index, s, attempt).and_then(|h| navigable(&h).map(|()| h)) {
                 Ok(h) => return Ok(h),
                 Err(why) => {
                     tracing::debug!(house = id, attempt, "rejected: {why}");
@@ -240,14 +246,7 @@ impl HouseSpec {
 
     /// True when the floor segment between two points crosses no wall (doorways are open).
     pub fn wall_line_of_sight(&self, a: (f32, f32), b: (f32, f32)) -> bool {
-        let walls = self.walls();
-        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
-        let n = (len / 0.02).ceil().max(1.0) as usize;
-        (0..=n).all(|k| {
-            let t = k as f32 / n as f32;
-            let (x, z) = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
-            !walls.iter().any(|w| w.contains(x, z))
-        })
+        self.walls().iter().all(|w| !w.intersects_segment(a, b))
     }
 
     /// The floor-plane rectangles that block the agent: wall pieces and furniture footprints.
@@ -370,7 +369,6 @@ fn generate_attempt(
         }
     }
     house.check_layout()?;
-    crate::nav::check_house(&house)?;
     Ok(house)
 }
 

@@ -4,12 +4,21 @@ use rayon::prelude::*;
 
 const SEED: u64 = 2019;
 
+/// The navigation check at the profiles' agent (radius 0.2 m, 5 cm cells, 1 m goal radius).
+fn nav_ok(h: &HouseSpec) -> std::result::Result<(), String> {
+    crate::nav::check_house(h, 0.2, 0.05, 1.0)
+}
+
 #[test]
 fn same_seed_same_bytes() {
-    let a = HouseSpec::generate(SEED, "house-0007").unwrap().to_json();
-    let b = HouseSpec::generate(SEED, "house-0007").unwrap().to_json();
+    let a = HouseSpec::generate(SEED, "house-0007", &nav_ok)
+        .unwrap()
+        .to_json();
+    let b = HouseSpec::generate(SEED, "house-0007", &nav_ok)
+        .unwrap()
+        .to_json();
     assert_eq!(a, b);
-    let c = HouseSpec::generate(SEED + 1, "house-0007")
+    let c = HouseSpec::generate(SEED + 1, "house-0007", &nav_ok)
         .unwrap()
         .to_json();
     assert_ne!(a, c, "another seed gives another house");
@@ -20,21 +29,21 @@ fn same_seed_same_bytes() {
 
 #[test]
 fn bad_ids_are_errors() {
-    assert!(HouseSpec::generate(SEED, "house-12").is_err());
-    assert!(HouseSpec::generate(SEED, "../etc").is_err());
+    assert!(HouseSpec::generate(SEED, "house-12", &nav_ok).is_err());
+    assert!(HouseSpec::generate(SEED, "../etc", &nav_ok).is_err());
 }
 
 #[test]
 fn two_hundred_houses_are_valid() {
     let houses: Vec<HouseSpec> = (0..200u64)
         .into_par_iter()
-        .map(|i| HouseSpec::generate(SEED, &house_id(i)).unwrap())
+        .map(|i| HouseSpec::generate(SEED, &house_id(i), &nav_ok).unwrap())
         .collect();
     let mut families = std::collections::BTreeSet::new();
     for h in &houses {
         // Re-check from the spec alone: layout and navigation.
         h.check_layout().unwrap_or_else(|e| panic!("{}: {e}", h.id));
-        crate::nav::check_house(h).unwrap_or_else(|e| panic!("{}: {e}", h.id));
+        nav_ok(h).unwrap_or_else(|e| panic!("{}: {e}", h.id));
         for c in Category::ALL {
             assert!(h.targets(c).next().is_some(), "{} has no {c}", h.id);
         }
@@ -66,7 +75,7 @@ fn two_hundred_houses_are_valid() {
 
 #[test]
 fn scene_has_one_range_per_object() {
-    let h = HouseSpec::generate(SEED, "house-0001").unwrap();
+    let h = HouseSpec::generate(SEED, "house-0001", &nav_ok).unwrap();
     let s = build_scene(&h);
     assert_eq!(s.objects.len(), h.objects.len() + 3);
     for (o, so) in h.objects.iter().zip(&s.objects) {

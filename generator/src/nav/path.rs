@@ -7,15 +7,19 @@ use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
+use std::sync::Arc;
 
 /// The goal set of SPEC §5: poses within `radius` of the target's floor footprint whose
-/// horizontal field of view contains the target's centre.
+/// horizontal field of view contains the target's centre, with no wall on the floor segment
+/// from the camera to that centre (`docs/world.md`).
 ///
 /// Only the horizontal field of view is tested: with the camera at 1.2 m and a 60° horizontal
 /// field of view (≈ 51° vertical at 800×640), the centre of a low object (a chair seat at
 /// 0.45 m) leaves the frame at the bottom whenever the agent is closer than ~1.6 m, which would
-/// make small targets' goal sets empty.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// make small targets' goal sets empty. Walls are full-height, so a wall crossing the sight
+/// line hides the centre at any eye height; furniture is not tested here (spawn sampling
+/// confirms the final pose of a shortest path with the mask renderer).
+#[derive(Debug, Clone, PartialEq)]
 pub struct Goal {
     /// Target footprint.
     pub footprint: Rect,
@@ -25,23 +29,36 @@ pub struct Goal {
     pub radius: f32,
     /// Half the horizontal field of view, degrees.
     pub half_fov_deg: f32,
+    /// Floor rectangles of the walls that block the line of sight.
+    pub walls: Arc<[Rect]>,
 }
 
 impl Goal {
-    /// The goal set of a target object under a profile's goal radius and field of view.
-    pub fn for_target(o: &crate::house::Object, p: &crate::profile::Profile) -> Goal {
+    /// The goal set of a target object: goal radius `radius_m`, horizontal field of view
+    /// `hfov_deg`, line of sight against `walls`.
+    pub fn for_target(
+        o: &crate::house::Object,
+        radius_m: f32,
+        hfov_deg: f32,
+        walls: Arc<[Rect]>,
+    ) -> Goal {
         Goal {
             footprint: o.footprint,
             center: (o.center[0], o.center[1]),
-            radius: p.nav.goal_radius_m,
-            half_fov_deg: p.camera.hfov_deg / 2.0,
+            radius: radius_m,
+            half_fov_deg: hfov_deg / 2.0,
+            walls,
         }
     }
-    /// True when `p` is in the goal set.
+    /// True when `p` is in the goal set (cheap tests first, the wall test last).
     pub fn reached(&self, p: &Pose) -> bool {
         self.footprint.dist(p.x, p.z) <= self.radius
             && angle_diff_deg(p.yaw_towards(self.center.0, self.center.1), p.yaw_deg).abs()
                 <= self.half_fov_deg
+            && self
+                .walls
+                .iter()
+                .all(|w| !w.intersects_segment((p.x, p.z), self.center))
     }
 }
 
@@ -381,6 +398,7 @@ mod tests {
             center: fp.center(),
             radius,
             half_fov_deg: 30.0,
+            walls: Arc::from(Vec::new()),
         }
     }
 

@@ -7,21 +7,21 @@
 //! submission and readback map; on a CPU adapter one pose goes at a time, so that its readback
 //! is unpacked while still in cache. The design and its measurements: `docs/render.md`.
 //! Layout: `pipelines.rs` (shader interface and pipelines), `readback.rs` (buffer layout and
-//! unpacking), `mask.rs` (binary masks), `sheet.rs` (PNGs), `bench.rs`.
+//! unpacking), `sheet.rs` (PNGs), `bench.rs`.
 //!
 //! Conventions (see [`crate::camera`]): ids use [`crate::scene::ID_NONE`] (0) where nothing was
 //! hit; depth is metres along the view axis and **0.0 where nothing was hit**; the amodal mask
 //! lives on the canvas (image + `border` on every side), boxes are in image pixel coordinates.
 pub mod bench;
-mod mask;
 mod pipelines;
 mod readback;
 pub mod sheet;
 #[cfg(test)]
 mod tests;
 
-use mask::BoxAcc;
-pub use mask::Mask;
+use crate::bbox::PixelBox;
+use crate::mask::BoxAcc;
+pub use crate::mask::Mask;
 use pipelines::{FrameUniform, GpuMaterial, Pipelines, SURFACES};
 use readback::Slot;
 
@@ -144,9 +144,9 @@ pub struct TargetMasks {
     /// Amodal pixel count (canvas).
     pub amodal_area: u64,
     /// Box of the visible mask, image pixels, exclusive ends; None when not visible.
-    pub visible_box: Option<[i32; 4]>,
+    pub visible_box: Option<PixelBox>,
     /// Box of the amodal mask in image pixel coordinates (may be < 0 or beyond the image).
-    pub amodal_box: Option<[i32; 4]>,
+    pub amodal_box: Option<PixelBox>,
     /// visible_area / amodal_area (0 when the amodal mask is empty).
     pub visibility: f32,
     /// Visible pixels the alone-drawn amodal pass missed before the union (rasterisation
@@ -174,12 +174,7 @@ impl TargetMasks {
         };
         let visible_box = vis.bbox((0, 0));
         let amodal_box = match (raw.bbox((-b, -b)), visible_box) {
-            (Some(r), Some(v)) if amodal_fixups > 0 => Some([
-                r[0].min(v[0]),
-                r[1].min(v[1]),
-                r[2].max(v[2]),
-                r[3].max(v[3]),
-            ]),
+            (Some(r), Some(v)) if amodal_fixups > 0 => Some(r.hull(&v)),
             (None, v) => v,
             (r, _) => r,
         };

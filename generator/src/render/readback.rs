@@ -3,8 +3,8 @@
 //! This runs once per frame on the same cores that rasterise (lavapipe), so every plane is
 //! converted in one pass of plain slice loops the compiler vectorises, into buffers reused
 //! from the previous frame.
-use super::mask::BoxAcc;
 use super::{Frame, Mask, TargetMasks};
+use crate::mask::BoxAcc;
 use crate::scene::ID_NONE;
 
 /// Readback rows must start on 256-byte boundaries.
@@ -194,6 +194,7 @@ pub(super) fn read_mask_into(m: &mut Mask, data: &[u8], w: u32, h: u32) -> BoxAc
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bbox::PixelBox;
 
     #[test]
     fn rgba_rows_and_words_convert() {
@@ -225,6 +226,6 @@ mod tests {
         let acc = read_mask_into(&mut m, &data, w, h);
         assert_eq!(m.data, vec![0, 1, 0, 0, 0, 1]);
         assert_eq!(acc.area, 2);
-        assert_eq!(acc.bbox((0, 0)), Some([1, 0, 3, 2]));
+        assert_eq!(acc.bbox((0, 0)), Some(PixelBox::from([1, 0, 3, 2])));
     }
 }

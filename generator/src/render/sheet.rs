@@ -1,6 +1,7 @@
 //! Looking at renders: an episode contact sheet (frames in a row, masks as overlays, boxes as
 //! outlines, the amodal canvas with its border) and PNG writers for RGB, id maps, depth, masks.
 use super::{Frame, Mask};
+use crate::bbox::PixelBox;
 use crate::error::{Error, Result, write_atomic};
 use image::{ImageBuffer, Luma, Rgb, RgbImage};
 use std::path::{Path, PathBuf};
@@ -21,9 +22,9 @@ pub struct SheetCell<'a> {
     /// Amodal mask on the canvas.
     pub amodal: Option<&'a Mask>,
     /// Visible box, image coordinates.
-    pub visible_box: Option<[i32; 4]>,
+    pub visible_box: Option<PixelBox>,
     /// Amodal box, image coordinates.
-    pub amodal_box: Option<[i32; 4]>,
+    pub amodal_box: Option<PixelBox>,
 }
 
 impl<'a> SheetCell<'a> {
@@ -54,6 +55,42 @@ fn blend(p: &mut Rgb<u8>, c: [u8; 3], a: f32) {
     for (q, c) in p.0.iter_mut().zip(c) {
         *q = (*q as f32 * (1.0 - a) + c as f32 * a).round() as u8;
     }
+}
+
+/// The contact sheet of a stored episode record (frames decoded, masks from their RLE).
+pub fn episode_sheet(
+    rec: &crate::shards::schema::EpisodeRecord,
+    border: u32,
+    downscale: u32,
+) -> Result<RgbImage> {
+    let mut decoded = Vec::with_capacity(rec.frames.len());
+    for (i, f) in rec.frames.iter().enumerate() {
+        let missing = || {
+            Error::invalid(
+                "episode",
+                format!("{}: frame {i} lacks masks", rec.episode_id),
+            )
+        };
+        let (w, h, rgb) = crate::shards::codec::decode_rgb(&f.bytes)?;
+        let vis = Mask::from_rle(rec.visible_mask.get(i).ok_or_else(missing)?)?;
+        let amo = Mask::from_rle(rec.amodal_mask.get(i).ok_or_else(missing)?)?;
+        decoded.push((w, h, rgb, vis, amo));
+    }
+    let cells: Vec<SheetCell> = decoded
+        .iter()
+        .enumerate()
+        .map(|(i, (w, h, rgb, vis, amo))| SheetCell {
+            width: *w,
+            height: *h,
+            border,
+            rgb,
+            visible: Some(vis),
+            amodal: Some(amo),
+            visible_box: rec.visible_box.get(i).copied().filter(|b| !b.is_empty()),
+            amodal_box: rec.amodal_box.get(i).copied().filter(|b| !b.is_empty()),
+        })
+        .collect();
+    contact_sheet(&cells, downscale)
 }
 
 /// Outline of `[x0, y0, x1, y1]` (exclusive ends) in `img` coordinates, 2 px wide, clipped.
@@ -125,7 +162,7 @@ pub fn draw_cell(cell: &SheetCell<'_>) -> Result<RgbImage> {
             [255, 255, 255],
         );
     }
-    let shift = |bx: [i32; 4]| bx.map(|v| v as i64 + b as i64);
+    let shift = |bx: PixelBox| bx.to_array().map(|v| v.round() as i64 + b as i64);
     if let Some(bx) = cell.amodal_box {
         outline(&mut img, shift(bx), AMODAL_BOX);
     }

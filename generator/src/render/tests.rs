@@ -312,19 +312,19 @@ fn unoccluded_visible_is_amodal_within_image_and_straddling_box_is_right() {
         "box stays on the canvas"
     );
     let want = [min_u, min_v, max_u, max_v];
-    let got = t.amodal_box.expect("amodal box");
+    let got = t.amodal_box.expect("amodal box").to_array();
     eprintln!("amodal box {got:?} vs projected corners {want:?}");
     for k in 0..4 {
         assert!(
-            (got[k] as f32 - want[k]).abs() <= 1.0,
+            (got[k] - want[k]).abs() <= 1.0,
             "coord {k}: {} vs {}",
             got[k],
             want[k]
         );
     }
     let vb = t.visible_box.expect("visible box");
-    assert_eq!(vb[2], cam.width as i32);
-    assert_eq!(vb[3], cam.height as i32);
+    assert_eq!(vb.x1, cam.width as f32);
+    assert_eq!(vb.y1, cam.height as f32);
 }
 
 #[test]

@@ -3,7 +3,6 @@
 //! disk are exactly those.
 use super::read::read_file_info;
 use super::schema::SCHEMA_VERSION;
-use super::write::hex;
 use crate::error::{Error, Result, write_atomic};
 use crate::profile::{Profile, Split};
 use serde::{Deserialize, Serialize};
@@ -14,14 +13,39 @@ use std::path::Path;
 /// File name of the manifest inside a dataset directory.
 pub const MANIFEST_FILE: &str = "dataset.json";
 
+/// The two tables of a dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TableKind {
+    /// One row per instance (`instances-*.parquet`).
+    Instances,
+    /// One row per episode (`episodes-*.parquet`).
+    Episodes,
+}
+
+impl TableKind {
+    /// The name used in file names and in the Parquet metadata.
+    pub const fn name(self) -> &'static str {
+        match self {
+            TableKind::Instances => "instances",
+            TableKind::Episodes => "episodes",
+        }
+    }
+}
+
+/// Lower-case hex of bytes.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// One shard file of a dataset.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FileEntry {
     /// File name relative to the dataset directory.
     pub name: String,
-    /// Table (`instances`, `episodes`).
-    pub table: String,
+    /// Table.
+    pub table: TableKind,
     /// Split of every row in the file.
     pub split: Split,
     /// Row count.
@@ -72,7 +96,7 @@ impl Manifest {
     /// Files of one table and split, in name order.
     pub fn files_of<'a>(
         &'a self,
-        table: &'a str,
+        table: TableKind,
         split: Split,
     ) -> impl Iterator<Item = &'a FileEntry> {
         self.files
@@ -188,11 +212,15 @@ impl Manifest {
                 ));
             }
             let info = read_file_info(&path)?;
-            if info.table != f.table {
+            if info.table != f.table.name() {
                 return Err(Error::shard(
                     &path,
                     None,
-                    format!("holds table {}, manifest says {}", info.table, f.table),
+                    format!(
+                        "holds table {}, manifest says {}",
+                        info.table,
+                        f.table.name()
+                    ),
                 ));
             }
             if info.rows != f.rows {

@@ -11,11 +11,11 @@ pub mod synth;
 pub mod verify;
 pub mod write;
 
-pub use manifest::{FileEntry, MANIFEST_FILE, Manifest};
+pub use manifest::{FileEntry, MANIFEST_FILE, Manifest, TableKind};
 pub use read::{FileInfo, ShardReader, read_file, read_file_info};
 pub use rle::Rle;
 pub use schema::{
-    BoxF, Difficulty, EpisodeRecord, FrameImage, InstanceRecord, PathKind, SCHEMA_VERSION, Table,
+    Difficulty, EpisodeRecord, FrameImage, InstanceRecord, PathKind, SCHEMA_VERSION, Table,
 };
 pub use write::{ShardWriter, WriterOptions, file_stem};
 

@@ -181,7 +181,7 @@ impl Rle {
 
     /// Tight pixel box `[x0, y0, x1, y1]` (exclusive ends, mask coordinates) without decoding;
     /// None for an empty mask.
-    pub fn bbox(&self) -> Result<Option<[u32; 4]>> {
+    pub fn bbox(&self) -> Result<Option<crate::bbox::PixelBox>> {
         let runs = self.runs()?;
         let h = self.size[0] as u64;
         let (mut x0, mut y0, mut x1, mut y1) = (u64::MAX, u64::MAX, 0u64, 0u64);
@@ -201,7 +201,7 @@ impl Rle {
             }
             pos += r;
         }
-        Ok(any.then_some([x0 as u32, y0 as u32, x1 as u32, y1 as u32]))
+        Ok(any.then(|| crate::bbox::PixelBox::new(x0 as f32, y0 as f32, x1 as f32, y1 as f32)))
     }
 }
 
@@ -268,7 +268,7 @@ mod tests {
             prop_assert_eq!(rle.decode().unwrap(), mask.clone());
             let (area, bbox) = brute_area_bbox(&mask, w, h);
             prop_assert_eq!(rle.area().unwrap(), area);
-            prop_assert_eq!(rle.bbox().unwrap(), bbox);
+            prop_assert_eq!(rle.bbox().unwrap().map(|b| b.to_array()), bbox.map(|b| b.map(|v| v as f32)));
         }
 
         #[test]
@@ -278,7 +278,7 @@ mod tests {
             let mut mask = vec![0u8; (w * h) as usize];
             for y in y0..y1 { for x in x0..x1 { mask[(y * w + x) as usize] = 1; } }
             let rle = Rle::encode(&mask, w, h).unwrap();
-            prop_assert_eq!(rle.bbox().unwrap(), Some([x0, y0, x1, y1]));
+            prop_assert_eq!(rle.bbox().unwrap().map(|b| b.to_array()), Some([x0, y0, x1, y1].map(|v| v as f32)));
             prop_assert_eq!(rle.area().unwrap(), ((x1 - x0) * (y1 - y0)) as u64);
             prop_assert_eq!(rle.decode().unwrap(), mask);
         }

@@ -27,8 +27,8 @@ pub const HF_METADATA_KEY: &str = "huggingface";
 /// Parquet key-value metadata key holding `{"schema_version", "table", "generator_version"}`.
 pub const EVR_METADATA_KEY: &str = "evr";
 
-/// An axis-aligned box `[x0, y0, x1, y1]` in image pixels, exclusive ends.
-pub type BoxF = [f32; 4];
+use super::manifest::TableKind;
+pub use crate::bbox::PixelBox;
 
 /// Instance difficulty (SPEC §4): hard when visibility < `spawn.hard_below`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -127,9 +127,9 @@ pub struct InstanceRecord {
     /// Floor distance spawn → target centre, metres.
     pub distance_m: f32,
     /// b_0: box of the visible region in I_0.
-    pub visible_box: BoxF,
+    pub visible_box: PixelBox,
     /// Amodal box in I_0 (image coordinates, may leave the image).
-    pub amodal_box: BoxF,
+    pub amodal_box: PixelBox,
     /// Visible pixels in I_0.
     pub visible_area: u32,
     /// Amodal pixels in I_0 (canvas).
@@ -172,9 +172,9 @@ pub struct EpisodeRecord {
     /// Target's amodal mask on the canvas per frame (T + 1).
     pub amodal_mask: Vec<Rle>,
     /// Visible box per frame (T + 1), `[0; 4]` when not visible.
-    pub visible_box: Vec<BoxF>,
+    pub visible_box: Vec<PixelBox>,
     /// Amodal box per frame (T + 1), image coordinates.
-    pub amodal_box: Vec<BoxF>,
+    pub amodal_box: Vec<PixelBox>,
     /// Visibility per frame (T + 1).
     pub visibility: Vec<f32>,
 }
@@ -197,8 +197,10 @@ fn derr(row: Option<usize>, message: impl Into<String>) -> DecodeError {
 
 /// A table stored in shards: its name, Arrow schema and batch conversions.
 pub trait Table: Sized + Clone + PartialEq + std::fmt::Debug + Send + 'static {
+    /// Which table this is.
+    const KIND: TableKind;
     /// Table name used in file names and metadata (`episodes`, `instances`).
-    const NAME: &'static str;
+    const NAME: &'static str = Self::KIND.name();
     /// The Arrow schema (without metadata).
     fn schema() -> SchemaRef;
     /// Records → one record batch.
@@ -251,7 +253,7 @@ fn item_field(dt: &DataType) -> FieldRef {
 }
 
 impl Table for InstanceRecord {
-    const NAME: &'static str = "instances";
+    const KIND: TableKind = TableKind::Instances;
     fn schema() -> SchemaRef {
         static S: OnceLock<SchemaRef> = OnceLock::new();
         S.get_or_init(|| {
@@ -388,7 +390,7 @@ impl Table for InstanceRecord {
 }
 
 impl Table for EpisodeRecord {
-    const NAME: &'static str = "episodes";
+    const KIND: TableKind = TableKind::Episodes;
     fn schema() -> SchemaRef {
         static S: OnceLock<SchemaRef> = OnceLock::new();
         S.get_or_init(|| {
@@ -640,8 +642,8 @@ fn poses_array<'a>(it: impl Iterator<Item = &'a Pose> + Clone) -> Result<StructA
     .map_err(arrow_err)
 }
 
-fn boxes_array<'a>(it: impl Iterator<Item = &'a BoxF>) -> Result<FixedSizeListArray> {
-    let values = Float32Array::from_iter_values(it.flat_map(|b| b.iter().copied()));
+fn boxes_array<'a>(it: impl Iterator<Item = &'a PixelBox>) -> Result<FixedSizeListArray> {
+    let values = Float32Array::from_iter_values(it.flat_map(|b| b.to_array()));
     FixedSizeListArray::try_new(item_field(&box_type()), 4, Arc::new(values), None)
         .map_err(arrow_err)
 }
@@ -796,15 +798,15 @@ impl<'a> BoxCol<'a> {
         let v: &Float32Array = child(a.values(), "box")?;
         Ok(BoxCol(v.values()))
     }
-    fn get(&self, i: usize) -> std::result::Result<BoxF, DecodeError> {
+    fn get(&self, i: usize) -> std::result::Result<PixelBox, DecodeError> {
         self.get_child(i, i)
     }
-    fn get_child(&self, j: usize, row: usize) -> std::result::Result<BoxF, DecodeError> {
+    fn get_child(&self, j: usize, row: usize) -> std::result::Result<PixelBox, DecodeError> {
         let s = self
             .0
             .get(j * 4..j * 4 + 4)
             .ok_or_else(|| derr(Some(row), "box out of bounds"))?;
-        Ok([s[0], s[1], s[2], s[3]])
+        Ok(PixelBox::new(s[0], s[1], s[2], s[3]))
     }
 }
 

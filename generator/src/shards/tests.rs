@@ -37,7 +37,6 @@ fn opts(rows_per_group: usize) -> WriterOptions {
     WriterOptions {
         rows_per_group,
         max_file_bytes: 1 << 30,
-        part: None,
     }
 }
 
@@ -55,7 +54,7 @@ fn synthetic_rows_pass_verify() {
     assert!(is.iter().any(|i| i.difficulty == Difficulty::Hard));
     assert!(is.iter().any(|i| i.difficulty == Difficulty::Easy));
     assert!(
-        is.iter().any(|i| i.amodal_box[1] < 0.0),
+        is.iter().any(|i| i.amodal_box.y0 < 0.0),
         "some amodal box leaves the image"
     );
 }
@@ -130,11 +129,10 @@ fn size_rollover_and_empty_split() {
         WriterOptions {
             rows_per_group: 2,
             max_file_bytes: 1,
-            part: Some((2, 3)),
         },
     );
     assert_eq!(files.len(), es.len().div_ceil(2));
-    assert_eq!(files[1].name, "episodes-test-p02of03-00001.parquet");
+    assert_eq!(files[1].name, "episodes-test-00001.parquet");
     let mut back = Vec::new();
     for f in &files {
         back.extend(read_file::<EpisodeRecord>(&d.path().join(&f.name)).unwrap());
@@ -335,8 +333,8 @@ fn verify_catches_doctored_rows() {
         "outside the amodal mask",
     );
     // A box that is not its mask's box.
-    bad(&|e| e.visible_box[2][0] += 1.0, "visible_box[2]");
-    bad(&|e| e.amodal_box[0][3] -= 1.0, "amodal_box[0]");
+    bad(&|e| e.visible_box[2].x0 += 1.0, "visible_box[2]");
+    bad(&|e| e.amodal_box[0].y1 -= 1.0, "amodal_box[0]");
     // Wrong visibility.
     bad(&|e| e.visibility[5] *= 1.001, "visibility[5]");
     // Invalid action and wrong lengths.

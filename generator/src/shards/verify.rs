@@ -4,7 +4,7 @@ use super::codec;
 use super::manifest::Manifest;
 use super::read::ShardReader;
 use super::rle::Rle;
-use super::schema::{BoxF, Difficulty, EpisodeRecord, InstanceRecord, PathKind, Table};
+use super::schema::{Difficulty, EpisodeRecord, InstanceRecord, PathKind, PixelBox, Table};
 use crate::actions::Action;
 use crate::error::{Error, Result};
 use crate::pose::Pose;
@@ -35,14 +35,9 @@ impl Verify for EpisodeRecord {
 
 /// The box `[x0, y0, x1, y1]` (image coordinates) of a mask whose pixel (0, 0) is image pixel
 /// (−offset, −offset): offset 0 for visible masks, `border` for amodal ones; `[0; 4]` if empty.
-pub fn mask_box(rle: &Rle, offset: u32) -> Result<BoxF> {
-    Ok(match rle.bbox()? {
-        None => [0.0; 4],
-        Some([x0, y0, x1, y1]) => {
-            let o = offset as f32;
-            [x0 as f32 - o, y0 as f32 - o, x1 as f32 - o, y1 as f32 - o]
-        }
-    })
+pub fn mask_box(rle: &Rle, offset: u32) -> Result<PixelBox> {
+    let o = offset as f32;
+    Ok(rle.bbox()?.map_or(PixelBox::EMPTY, |b| b.shifted(-o, -o)))
 }
 
 /// Visibility as stored: visible px / amodal px, 0 when the amodal mask is empty.
@@ -81,8 +76,8 @@ fn check_actions(a: &[u8], what: &str) -> std::result::Result<(), String> {
     Ok(())
 }
 
-fn check_box_order(b: &BoxF, what: &str) -> std::result::Result<(), String> {
-    if !b.iter().all(|v| v.is_finite()) || b[0] > b[2] || b[1] > b[3] {
+fn check_box_order(b: &PixelBox, what: &str) -> std::result::Result<(), String> {
+    if !b.is_ordered() {
         return Err(format!("{what} {b:?} is not an ordered finite box"));
     }
     Ok(())
@@ -136,13 +131,13 @@ pub fn check_instance(r: &InstanceRecord, p: &Profile) -> std::result::Result<()
     check_box_order(&r.amodal_box, "amodal_box")?;
     let (w, h) = (p.camera.width as f32, p.camera.height as f32);
     let vb = &r.visible_box;
-    if vb[0] < 0.0 || vb[1] < 0.0 || vb[2] > w || vb[3] > h || vb[0] == vb[2] || vb[1] == vb[3] {
+    if vb.is_empty() || !PixelBox::new(0.0, 0.0, w, h).contains(vb, 0.0) {
         return Err(format!(
             "visible_box {vb:?} empty or outside the {w}×{h} image"
         ));
     }
     let ab = &r.amodal_box;
-    if ab[0] > vb[0] || ab[1] > vb[1] || ab[2] < vb[2] || ab[3] < vb[3] {
+    if !ab.contains(vb, 0.0) {
         return Err(format!(
             "amodal_box {ab:?} does not contain visible_box {vb:?}"
         ));
@@ -346,7 +341,7 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
         ..Default::default()
     };
     let mut instances: HashMap<String, (InstanceRecord, u32)> = HashMap::new();
-    for f in m.files.iter().filter(|f| f.table == InstanceRecord::NAME) {
+    for f in m.files.iter().filter(|f| f.table == InstanceRecord::KIND) {
         let path = dir.join(&f.name);
         let mut reader = ShardReader::<InstanceRecord>::open(&path)?;
         while let Some(group) = reader.next_group()? {
@@ -369,7 +364,7 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
             }
         }
     }
-    for f in m.files.iter().filter(|f| f.table == EpisodeRecord::NAME) {
+    for f in m.files.iter().filter(|f| f.table == EpisodeRecord::KIND) {
         let path = dir.join(&f.name);
         let mut reader = ShardReader::<EpisodeRecord>::open(&path)?;
         while let Some(group) = reader.next_group()? {
@@ -396,7 +391,7 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
     let has_episodes = m
         .files
         .iter()
-        .any(|f| f.table == EpisodeRecord::NAME && f.rows > 0);
+        .any(|f| f.table == EpisodeRecord::KIND && f.rows > 0);
     if has_episodes {
         let mut ids: Vec<_> = instances.iter().collect();
         ids.sort_by(|a, b| a.0.cmp(b.0));

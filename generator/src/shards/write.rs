@@ -3,10 +3,11 @@
 //! Records are buffered into row groups of `rows_per_group` rows, zstd-compressed, written to
 //! `<name>.tmp` and renamed to `<name>` when the file is complete; a file that grows past
 //! `max_file_bytes` is closed and the next one started. File names:
-//! `{table}-{split}[-p{k}of{n}]-{index:05}.parquet` (see [`file_stem`]). The same records give
+//! `{table}-{split}-{index:05}.parquet` (see [`file_stem`]; the generator names episode files by
+//! group instead, with [`ShardWriter::with_stem`]). The same records give
 //! the same bytes: `created_by` is the fixed string `evr-generator <version>` and nothing
 //! time-dependent is written.
-use super::manifest::FileEntry;
+use super::manifest::{FileEntry, TableKind, hex};
 use super::schema::{EVR_METADATA_KEY, HF_METADATA_KEY, Table, evr_metadata, hf_metadata};
 use crate::error::{Error, Result, tmp_path};
 use crate::profile::{ShardConfig, Split};
@@ -29,8 +30,6 @@ pub struct WriterOptions {
     pub rows_per_group: usize,
     /// Start a new file once a file reaches this many bytes (checked after each row group).
     pub max_file_bytes: u64,
-    /// `(k, n)` when this is part k (1-based) of a dataset generated on n machines.
-    pub part: Option<(u32, u32)>,
 }
 
 impl WriterOptions {
@@ -39,17 +38,13 @@ impl WriterOptions {
         WriterOptions {
             rows_per_group: c.episodes_per_row_group.max(1),
             max_file_bytes: c.max_file_mb.saturating_mul(1_000_000).max(1),
-            part: None,
         }
     }
 }
 
-/// The file-name stem of a table's shards: `episodes-train` or `episodes-train-p02of04`.
-pub fn file_stem(table: &str, split: Split, part: Option<(u32, u32)>) -> String {
-    match part {
-        None => format!("{table}-{}", split.name()),
-        Some((k, n)) => format!("{table}-{}-p{k:02}of{n:02}", split.name()),
-    }
+/// The file-name stem of a table's shards: `instances-train`.
+pub fn file_stem(table: TableKind, split: Split) -> String {
+    format!("{}-{}", table.name(), split.name())
 }
 
 /// Parquet writer properties shared by every shard of table `T`.
@@ -136,7 +131,7 @@ impl<T: Table> ShardWriter<T> {
         Ok(ShardWriter {
             dir: dir.to_path_buf(),
             split,
-            stem: file_stem(T::NAME, split, opts.part),
+            stem: file_stem(T::KIND, split),
             opts,
             buffer: Vec::with_capacity(opts.rows_per_group),
             current: None,
@@ -262,7 +257,7 @@ impl<T: Table> ShardWriter<T> {
         std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
         self.files.push(FileEntry {
             name,
-            table: T::NAME.to_string(),
+            table: T::KIND,
             split: self.split,
             rows,
             bytes,
@@ -284,9 +279,4 @@ impl<T: Table> ShardWriter<T> {
         }
         Ok(std::mem::take(&mut self.files))
     }
-}
-
-/// Lower-case hex of bytes.
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

@@ -132,7 +132,7 @@ mod tests {
 
     #[test]
     fn glb_is_well_formed() {
-        let h = HouseSpec::generate(2019, "house-0003").unwrap();
+        let h = HouseSpec::generate(2019, "house-0003", &|_| Ok(())).unwrap();
         let b = glb_bytes(&h);
         assert_eq!(&b[0..4], b"glTF");
         assert_eq!(

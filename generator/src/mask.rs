@@ -1,5 +1,8 @@
-//! Binary masks: one byte per pixel (0 or 1), row-major, shared by the renderer, the spawn
-//! sampler, the shards and the metrics.
+//! The one binary-mask type: one byte per pixel (0 or 1), row-major, shared by the renderer, the
+//! spawn sampler, the shards (as COCO RLE), the metrics and the reward.
+use crate::bbox::PixelBox;
+use crate::error::Result;
+use crate::shards::rle::Rle;
 use serde::{Deserialize, Serialize};
 
 /// A binary mask of `width × height` pixels, row-major, one byte (0 or 1) per pixel.
@@ -48,12 +51,12 @@ impl Mask {
 
     /// Box `[x0, y0, x1, y1]` (exclusive ends) of the set pixels, shifted by `offset` (pass
     /// `(-border, -border)` for a canvas mask to get image coordinates); None when empty.
-    pub fn bbox(&self, offset: (i32, i32)) -> Option<[i32; 4]> {
+    pub fn bbox(&self, offset: (i32, i32)) -> Option<PixelBox> {
         self.area_and_bbox(offset).1
     }
 
     /// [`Mask::area`] and [`Mask::bbox`] in one pass over the pixels.
-    pub fn area_and_bbox(&self, offset: (i32, i32)) -> (u64, Option<[i32; 4]>) {
+    pub fn area_and_bbox(&self, offset: (i32, i32)) -> (u64, Option<PixelBox>) {
         let mut acc = BoxAcc::default();
         for (y, row) in self
             .data
@@ -101,6 +104,82 @@ impl Mask {
         out
     }
 
+    /// The mask of a COCO RLE (row-major again).
+    pub fn from_rle(rle: &Rle) -> Result<Mask> {
+        Ok(Mask {
+            width: rle.width(),
+            height: rle.height(),
+            data: rle.decode()?,
+        })
+    }
+
+    /// The mask as COCO RLE (pycocotools-compatible).
+    pub fn to_rle(&self) -> Result<Rle> {
+        Rle::encode(&self.data, self.width, self.height)
+    }
+
+    /// Intersection over union with `other` (same size); 0 when both are empty or the sizes
+    /// differ. The paper's AMask-IoU and the reward's mask term.
+    pub fn iou(&self, other: &Mask) -> f32 {
+        let (inter, union) = self.inter_union(other, None);
+        ratio(inter, union).unwrap_or(0.0)
+    }
+
+    /// IoU inside the region `region` (same size): `|P∩G∩O| / |(P∪G)∩O|` with P = self,
+    /// G = `gt`; None when the region is empty. With O = GT amodal ∖ GT visible this is the
+    /// paper's AMask-Occ-IoU (see [`Mask::occluded_region`]).
+    pub fn iou_within(&self, gt: &Mask, region: &Mask) -> Option<f32> {
+        if region.area() == 0 {
+            return None;
+        }
+        let (inter, union) = self.inter_union(gt, Some(region));
+        Some(ratio(inter, union).unwrap_or(0.0))
+    }
+
+    /// O = self ∖ `visible` for an amodal canvas mask and the image's visible mask placed at
+    /// (`border`, `border`): the occluded (or out-of-image) part of the target.
+    pub fn occluded_region(&self, visible: &Mask, border: u32) -> Mask {
+        let mut o = self.clone();
+        for y in 0..visible.height as usize {
+            let row = &visible.data[y * visible.width as usize..(y + 1) * visible.width as usize];
+            let cy = y + border as usize;
+            if cy >= o.height as usize {
+                break;
+            }
+            for (x, &v) in row.iter().enumerate() {
+                let cx = x + border as usize;
+                if v != 0 && cx < o.width as usize {
+                    o.data[cy * o.width as usize + cx] = 0;
+                }
+            }
+        }
+        o
+    }
+
+    fn inter_union(&self, other: &Mask, region: Option<&Mask>) -> (u64, u64) {
+        if self.width != other.width || self.height != other.height {
+            return (0, 0);
+        }
+        let (mut inter, mut union) = (0u64, 0u64);
+        match region {
+            None => {
+                for (&p, &g) in self.data.iter().zip(&other.data) {
+                    let (p, g) = (p != 0, g != 0);
+                    inter += u64::from(p && g);
+                    union += u64::from(p || g);
+                }
+            }
+            Some(r) => {
+                for ((&p, &g), &o) in self.data.iter().zip(&other.data).zip(&r.data) {
+                    let (p, g, o) = (p != 0, g != 0, o != 0);
+                    inter += u64::from(p && g && o);
+                    union += u64::from((p || g) && o);
+                }
+            }
+        }
+        (inter, union)
+    }
+
     /// Sets every pixel set in `other` placed with its top-left corner at (x, y) here; returns
     /// how many pixels were newly set.
     pub fn union_at(&mut self, other: &Mask, x: i64, y: i64) -> u64 {
@@ -135,6 +214,10 @@ impl Mask {
         }
         added
     }
+}
+
+fn ratio(a: u64, b: u64) -> Option<f32> {
+    (b > 0).then(|| a as f32 / b as f32)
 }
 
 /// Number of non-zero bytes, written without early exits so that it compiles to SIMD compares
@@ -192,14 +275,14 @@ impl BoxAcc {
     }
 
     /// The box so far, shifted by `offset`.
-    pub fn bbox(&self, offset: (i32, i32)) -> Option<[i32; 4]> {
+    pub fn bbox(&self, offset: (i32, i32)) -> Option<PixelBox> {
         (self.area > 0).then(|| {
-            [
+            PixelBox::from([
                 self.x0 as i32 + offset.0,
                 self.y0 as i32 + offset.1,
                 self.x1 as i32 + offset.0,
                 self.y1 as i32 + offset.1,
-            ]
+            ])
         })
     }
 }
@@ -214,8 +297,8 @@ mod tests {
         m.data[6 + 2] = 1; // (2, 1)
         m.data[2 * 6 + 4] = 1; // (4, 2)
         assert_eq!(m.area(), 2);
-        assert_eq!(m.bbox((0, 0)), Some([2, 1, 5, 3]));
-        assert_eq!(m.bbox((-1, -1)), Some([1, 0, 4, 2]));
+        assert_eq!(m.bbox((0, 0)), Some([2, 1, 5, 3].into()));
+        assert_eq!(m.bbox((-1, -1)), Some([1, 0, 4, 2].into()));
         assert_eq!(Mask::new(3, 3).bbox((0, 0)), None);
         let mut one = Mask::new(6, 4);
         one.data[6 + 2] = 1;
@@ -239,5 +322,51 @@ mod tests {
             .area(),
             600
         );
+    }
+
+    fn mask(w: u32, h: u32, px: &[u8]) -> Mask {
+        Mask {
+            width: w,
+            height: h,
+            data: px.to_vec(),
+        }
+    }
+
+    #[test]
+    fn iou_and_occluded_iou_by_hand() {
+        let gt_a = mask(5, 1, &[1, 1, 1, 1, 0]);
+        let gt_v = mask(5, 1, &[1, 1, 0, 0, 0]);
+        let pred = mask(5, 1, &[1, 0, 1, 0, 1]);
+        // P∩G = {0, 2}; P∪G = {0..4}.
+        assert!((pred.iou(&gt_a) - 2.0 / 5.0).abs() < 1e-6);
+        let o = gt_a.occluded_region(&gt_v, 0);
+        assert_eq!(o.data, vec![0, 0, 1, 1, 0]);
+        // O = {2, 3}; P∩G∩O = {2}; (P∪G)∩O = {2, 3}.
+        assert_eq!(pred.iou_within(&gt_a, &o), Some(0.5));
+        // A fully visible target has no occluded region: left out (None).
+        assert_eq!(
+            pred.iou_within(&gt_v, &gt_v.occluded_region(&gt_v, 0)),
+            None
+        );
+        // Empty masks: IoU 0, never NaN.
+        let empty = Mask::new(5, 1);
+        assert_eq!(empty.iou(&empty), 0.0);
+        assert_eq!(empty.iou(&gt_a), 0.0);
+        assert_eq!(empty.iou_within(&gt_a, &o), Some(0.0));
+        // Different sizes never compare equal.
+        assert_eq!(Mask::new(4, 1).iou(&gt_a), 0.0);
+    }
+
+    #[test]
+    fn occluded_region_on_a_canvas_and_rle_round_trip() {
+        // 2×2 image inside a 4×4 canvas (border 1); the amodal mask covers the whole canvas.
+        let amodal = mask(4, 4, &[1; 16]);
+        let visible = mask(2, 2, &[1, 0, 0, 1]);
+        let o = amodal.occluded_region(&visible, 1);
+        assert_eq!(o.area(), 14);
+        assert!(!o.get(1, 1) && o.get(2, 1) && o.get(1, 2) && !o.get(2, 2));
+        let r = visible.to_rle().unwrap();
+        assert_eq!(r.size, [2, 2]);
+        assert_eq!(Mask::from_rle(&r).unwrap(), visible);
     }
 }

@@ -1,0 +1,240 @@
+//! Statistics of a dataset's instance tables: instances per split, category and difficulty (the
+//! paper's appendix table and Figure 3), the hard fractions SPEC §4 aims at, and the
+//! visibility histogram.
+use crate::error::Result;
+use evr_generator::categories::Category;
+use evr_generator::profile::Split;
+use evr_generator::shards::TableKind;
+use evr_generator::shards::manifest::Manifest;
+use evr_generator::shards::read::read_file;
+use evr_generator::shards::schema::{Difficulty, InstanceRecord};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Visibility histogram bins: [0, 0.1), …, [0.9, 1.0].
+pub const VIS_BINS: usize = 10;
+
+/// SPEC §4's balance target: hard fraction per split.
+pub const HARD_SPLIT_RANGE: (f64, f64) = (0.40, 0.60);
+/// SPEC §4's balance target: minimum hard fraction per category (in every split).
+pub const HARD_CATEGORY_MIN: f64 = 0.25;
+
+/// Counts of one split.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SplitStats {
+    /// `[easy, hard]` per category.
+    pub per_category: BTreeMap<Category, [u64; 2]>,
+    /// Instances per visibility bin (see [`VIS_BINS`]).
+    pub visibility: [u64; VIS_BINS],
+}
+
+impl SplitStats {
+    /// `[easy, hard]` over all categories.
+    pub fn totals(&self) -> [u64; 2] {
+        self.per_category
+            .values()
+            .fold([0, 0], |a, c| [a[0] + c[0], a[1] + c[1]])
+    }
+    /// Hard fraction of the split (0 when empty).
+    pub fn hard_fraction(&self) -> f64 {
+        fraction(self.totals())
+    }
+}
+
+/// The statistics of a dataset, per split.
+pub type DatasetStats = BTreeMap<Split, SplitStats>;
+
+fn fraction([e, h]: [u64; 2]) -> f64 {
+    if e + h == 0 {
+        0.0
+    } else {
+        h as f64 / (e + h) as f64
+    }
+}
+
+/// Reads the instance tables of the dataset in `dir`.
+pub fn read(dir: &Path) -> Result<DatasetStats> {
+    let m = Manifest::load_dir(dir)?;
+    let mut out = DatasetStats::new();
+    for f in m.files.iter().filter(|f| f.table == TableKind::Instances) {
+        for r in read_file::<InstanceRecord>(&dir.join(&f.name))? {
+            add(&mut out, &r);
+        }
+    }
+    Ok(out)
+}
+
+/// Counts one instance row.
+pub fn add(s: &mut DatasetStats, r: &InstanceRecord) {
+    let split = s.entry(r.split).or_default();
+    let c = split.per_category.entry(r.category).or_insert([0, 0]);
+    c[usize::from(r.difficulty == Difficulty::Hard)] += 1;
+    let bin = ((r.visibility.clamp(0.0, 1.0) * VIS_BINS as f32) as usize).min(VIS_BINS - 1);
+    split.visibility[bin] += 1;
+}
+
+/// Where the data misses SPEC §4's balance target, one line each (empty when it meets it).
+pub fn balance_violations(s: &DatasetStats) -> Vec<String> {
+    let mut v = Vec::new();
+    for (split, st) in s {
+        let f = st.hard_fraction();
+        if f < HARD_SPLIT_RANGE.0 || f > HARD_SPLIT_RANGE.1 {
+            v.push(format!("{}: {:.1} % hard", split.name(), 100.0 * f));
+        }
+        for (c, n) in &st.per_category {
+            if fraction(*n) < HARD_CATEGORY_MIN {
+                v.push(format!(
+                    "{} {}: {:.1} % hard",
+                    split.name(),
+                    c.name(),
+                    100.0 * fraction(*n)
+                ));
+            }
+        }
+    }
+    v
+}
+
+/// The appendix table as Markdown (cells: total (easy/hard)), the hard fractions and the
+/// visibility histogram.
+pub fn markdown(s: &DatasetStats) -> String {
+    let names: Vec<&str> = Category::ALL.iter().map(|c| c.name()).collect();
+    let mut out = format!(
+        "| split | {} | total | hard |\n|---|{}\n",
+        names.join(" | "),
+        "---|".repeat(Category::COUNT + 2)
+    );
+    for split in Split::ALL {
+        let st = s.get(&split).cloned().unwrap_or_default();
+        let cells: Vec<String> = Category::ALL
+            .iter()
+            .map(|k| {
+                let [e, h] = st.per_category.get(k).copied().unwrap_or([0, 0]);
+                format!("{} ({e}/{h})", e + h)
+            })
+            .collect();
+        let [e, h] = st.totals();
+        out += &format!(
+            "| {} | {} | {} ({e}/{h}) | {:.1} % |\n",
+            split.name(),
+            cells.join(" | "),
+            e + h,
+            100.0 * st.hard_fraction()
+        );
+    }
+    out += "\nCells: total (easy/hard). Hard: visibility < the profile's `hard_below`.\n\n";
+    out += "| split |";
+    for b in 0..VIS_BINS {
+        out += &format!(" {:.1}–{:.1} |", b as f32 / 10.0, (b + 1) as f32 / 10.0);
+    }
+    out += &format!("\n|---|{}\n", "---|".repeat(VIS_BINS));
+    for split in Split::ALL {
+        let st = s.get(&split).cloned().unwrap_or_default();
+        let cells: Vec<String> = st.visibility.iter().map(|n| n.to_string()).collect();
+        out += &format!("| {} | {} |\n", split.name(), cells.join(" | "));
+    }
+    out += "\nInstances per visibility bin (visible px / amodal px at the spawn).\n";
+    out
+}
+
+/// The appendix table as a LaTeX booktabs tabular (totals per split and category).
+pub fn latex(s: &DatasetStats) -> String {
+    let names: Vec<&str> = Category::ALL.iter().map(|c| c.name()).collect();
+    let mut out = format!(
+        "\\begin{{tabular}}{{l{}}}\n\\toprule\n & {} & total \\\\\n\\midrule\n",
+        "r".repeat(Category::COUNT + 1),
+        names.join(" & ")
+    );
+    for split in Split::ALL {
+        let st = s.get(&split).cloned().unwrap_or_default();
+        let cells: Vec<String> = Category::ALL
+            .iter()
+            .map(|k| {
+                let [e, h] = st.per_category.get(k).copied().unwrap_or([0, 0]);
+                (e + h).to_string()
+            })
+            .collect();
+        let [e, h] = st.totals();
+        out += &format!(
+            "{} & {} & {} \\\\\n",
+            split.name(),
+            cells.join(" & "),
+            e + h
+        );
+    }
+    out + "\\bottomrule\n\\end{tabular}\n"
+}
+
+/// The statistics as JSON: split → {category → {total, easy, hard}, hard_fraction, visibility}.
+pub fn json(s: &DatasetStats) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    for (split, st) in s {
+        let mut r = serde_json::Map::new();
+        for (c, [e, h]) in &st.per_category {
+            r.insert(
+                c.name().into(),
+                serde_json::json!({"total": e + h, "easy": e, "hard": h}),
+            );
+        }
+        r.insert("hard_fraction".into(), st.hard_fraction().into());
+        r.insert("visibility_histogram".into(), st.visibility.to_vec().into());
+        out.insert(split.name().into(), r.into());
+    }
+    out.into()
+}
+
+/// Writes `stats.md`, `stats.tex`, `stats.json` and `figure3.png` into `dir`.
+pub fn write_report(s: &DatasetStats, dir: &Path) -> Result<()> {
+    use evr_generator::error::{Error as GenError, write_atomic};
+    std::fs::create_dir_all(dir).map_err(|e| GenError::io(dir, e))?;
+    write_atomic(&dir.join("stats.md"), markdown(s).as_bytes())?;
+    write_atomic(&dir.join("stats.tex"), latex(s).as_bytes())?;
+    write_atomic(&dir.join("stats.json"), json(s).to_string().as_bytes())?;
+    crate::figures::object_occurrences(s, &dir.join("figure3.png"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use evr_generator::bbox::PixelBox;
+    use evr_generator::pose::Pose;
+
+    fn row(split: Split, c: Category, vis: f32) -> InstanceRecord {
+        InstanceRecord {
+            instance_id: String::new(),
+            split,
+            house_id: String::new(),
+            object_id: 1,
+            category: c,
+            difficulty: Difficulty::of(vis, 0.5),
+            visibility: vis,
+            spawn: Pose::new(0.0, 0.0, 0.0),
+            distance_m: 3.0,
+            visible_box: PixelBox::EMPTY,
+            amodal_box: PixelBox::EMPTY,
+            visible_area: 0,
+            amodal_area: 0,
+            shortest_actions: Vec::new(),
+            shortest_len: 0,
+            random_paths: 0,
+        }
+    }
+
+    #[test]
+    fn counts_fractions_and_violations() {
+        let mut s = DatasetStats::new();
+        for v in [0.25, 0.45, 0.7, 1.0] {
+            add(&mut s, &row(Split::Train, Category::Bed, v));
+        }
+        add(&mut s, &row(Split::Train, Category::Sofa, 0.9));
+        let t = &s[&Split::Train];
+        assert_eq!(t.per_category[&Category::Bed], [2, 2]);
+        assert_eq!(t.totals(), [3, 2]);
+        assert!((t.hard_fraction() - 0.4).abs() < 1e-9);
+        assert_eq!(t.visibility[2] + t.visibility[4], 2);
+        assert_eq!(t.visibility[9], 1, "visibility 1.0 lands in the last bin");
+        assert_eq!(balance_violations(&s), vec!["train sofa: 0.0 % hard"]);
+        assert!(markdown(&s).contains("| train | 4 (2/2) |"));
+        assert_eq!(json(&s)["train"]["bed"]["hard"], 2);
+    }
+}
