@@ -2,6 +2,7 @@
 //! uses its renderer for stage-2 reinforcement learning; it never writes generator state.
 
 pub mod device;
+pub mod model;
 
 /// Errors of the trainer crate.
 #[derive(Debug, thiserror::Error)]
@@ -12,6 +13,25 @@ pub enum Error {
     /// The generator library failed (profiles, shards, rendering).
     #[error(transparent)]
     Generator(#[from] evr_generator::Error),
+    /// A model configuration file is unreadable or holds an impossible value.
+    #[error("{}: {message}", path.display())]
+    Config {
+        /// The config file.
+        path: std::path::PathBuf,
+        /// What is wrong, naming the field.
+        message: String,
+    },
+    /// A weights file does not fit the model (missing names, shape mismatches).
+    #[error("weights {}: {message}", path.display())]
+    Weights {
+        /// The weights file.
+        path: std::path::PathBuf,
+        /// What is wrong, naming the tensor.
+        message: String,
+    },
+    /// Tensors handed to the model have the wrong shapes or values.
+    #[error("model input: {0}")]
+    Shape(String),
 }
 
 /// Result with the trainer's [`Error`].

@@ -1,0 +1,367 @@
+//! The res5 head (maskrcnn-benchmark C4): class logits, class-specific amodal box deltas
+//! relative to b_0, class-specific amodal mask logits; the box coder; mask crop and paste.
+use super::backbone::{CONV_INIT, Stage};
+use super::config::ModelConfig;
+use super::roi::RoiAlign;
+use crate::{Error, Result};
+use evr_generator::canvas::Canvas;
+use tch::nn::{self, Module};
+use tch::{Kind, Tensor};
+
+/// Widths and heights below this (pixels) are clamped so log/divide stay finite.
+const MIN_SIDE: f64 = 1e-3;
+
+/// Mask R-CNN's box coder: deltas (dx, dy, dw, dh) of a box relative to a reference box.
+///
+/// Boxes are continuous `[x0, y0, x1, y1]` with exclusive ends, so width is x1 − x0 (no
+/// maskrcnn-benchmark "+1", which belongs to integer inclusive boxes; detectron2 dropped it too).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxCoder {
+    /// (wx, wy, ww, wh), (10, 10, 5, 5) in Mask R-CNN.
+    pub weights: [f64; 4],
+    /// Upper clamp of dw, dh before exp: log(1000/16) in Mask R-CNN.
+    pub clamp: f64,
+}
+
+fn centre_size(b: &Tensor) -> [Tensor; 4] {
+    let x0 = b.narrow(-1, 0, 1);
+    let y0 = b.narrow(-1, 1, 1);
+    let w = (b.narrow(-1, 2, 1) - &x0).clamp_min(MIN_SIDE);
+    let h = (b.narrow(-1, 3, 1) - &y0).clamp_min(MIN_SIDE);
+    [x0 + &w * 0.5, y0 + &h * 0.5, w, h]
+}
+
+impl BoxCoder {
+    /// The coder with the config's weights and Mask R-CNN's clamp.
+    pub fn new(weights: [f64; 4]) -> BoxCoder {
+        BoxCoder {
+            weights,
+            clamp: (1000.0f64 / 16.0).ln(),
+        }
+    }
+
+    /// Deltas [...,4] that take `refs` [...,4] to `boxes` [...,4].
+    pub fn encode(&self, boxes: &Tensor, refs: &Tensor) -> Tensor {
+        let [gx, gy, gw, gh] = centre_size(boxes);
+        let [rx, ry, rw, rh] = centre_size(refs);
+        let [wx, wy, ww, wh] = self.weights;
+        Tensor::cat(
+            &[
+                (gx - rx) / &rw * wx,
+                (gy - ry) / &rh * wy,
+                (gw / &rw).log() * ww,
+                (gh / &rh).log() * wh,
+            ],
+            -1,
+        )
+    }
+
+    /// Boxes [...,4] from deltas [...,4] relative to `refs` [...,4].
+    pub fn decode(&self, deltas: &Tensor, refs: &Tensor) -> Tensor {
+        let [rx, ry, rw, rh] = centre_size(refs);
+        let [wx, wy, ww, wh] = self.weights;
+        let d = |i| deltas.narrow(-1, i, 1);
+        let cx = d(0) / wx * &rw + rx;
+        let cy = d(1) / wy * &rh + ry;
+        let w = (d(2) / ww).clamp_max(self.clamp).exp() * rw;
+        let h = (d(3) / wh).clamp_max(self.clamp).exp() * rh;
+        Tensor::cat(
+            &[
+                &cx - &w * 0.5,
+                &cy - &h * 0.5,
+                &cx + &w * 0.5,
+                &cy + &h * 0.5,
+            ],
+            -1,
+        )
+    }
+}
+
+/// res5 (torchvision `layer4`) on RoI features, then the box and mask predictors.
+#[derive(Debug)]
+pub struct Res5Head {
+    layer4: Stage,
+    cls_score: nn::Linear,
+    bbox_pred: nn::Linear,
+    conv5_mask: nn::ConvTranspose2D,
+    mask_fcn_logits: nn::Conv2D,
+    classes: i64,
+}
+
+impl Res5Head {
+    /// The head at path `p` (the model uses `head`) reading `in_channels` RoI channels.
+    pub fn new(p: &nn::Path, cfg: &ModelConfig, in_channels: i64, classes: i64) -> Res5Head {
+        let layer4 = Stage::new(
+            &(p / "layer4"),
+            in_channels,
+            cfg.base_channels() << 3,
+            cfg.blocks()[3],
+            2,
+            cfg.bottleneck(),
+            cfg.backbone.norm,
+        );
+        let c5 = layer4.out_channels;
+        let lin = |std: f64| nn::LinearConfig {
+            ws_init: nn::Init::Randn {
+                mean: 0.0,
+                stdev: std,
+            },
+            bs_init: Some(nn::Init::Const(0.0)),
+            bias: true,
+        };
+        let d = cfg.mask.deconv_channels;
+        Res5Head {
+            // maskrcnn-benchmark FastRCNNPredictor / MaskRCNNC4Predictor initialisation.
+            cls_score: nn::linear(p / "cls_score", c5, classes, lin(0.01)),
+            bbox_pred: nn::linear(p / "bbox_pred", c5, 4 * classes, lin(0.001)),
+            conv5_mask: nn::conv_transpose2d(
+                p / "conv5_mask",
+                c5,
+                d,
+                2,
+                nn::ConvTransposeConfig {
+                    stride: 2,
+                    // Kaiming normal fan-out with PyTorch's fan of a transposed weight
+                    // [in, out, k, k]: fan_out = in·k·k.
+                    ws_init: nn::Init::Randn {
+                        mean: 0.0,
+                        stdev: (2.0 / (c5 * 4) as f64).sqrt(),
+                    },
+                    ..Default::default()
+                },
+            ),
+            mask_fcn_logits: nn::conv2d(
+                p / "mask_fcn_logits",
+                d,
+                classes,
+                1,
+                nn::ConvConfig {
+                    ws_init: CONV_INIT,
+                    bs_init: nn::Init::Const(0.0),
+                    ..Default::default()
+                },
+            ),
+            layer4,
+            classes,
+        }
+    }
+
+    /// res5 features [K,C5,S/2,S/2] of RoI features [K,C,S,S].
+    pub fn res5(&self, rois: &Tensor, train: bool) -> Tensor {
+        self.layer4.forward(rois, train)
+    }
+
+    /// Class logits [K,classes] and box deltas [K,classes,4] from res5 features.
+    pub fn box_outputs(&self, feats: &Tensor) -> (Tensor, Tensor) {
+        let pooled = feats.mean_dim([2i64, 3].as_slice(), false, Kind::Float);
+        let logits = self.cls_score.forward(&pooled);
+        let deltas = self.bbox_pred.forward(&pooled).view([-1, self.classes, 4]);
+        (logits, deltas)
+    }
+
+    /// Mask logits [K,classes,M,M] (M = 2·res5 side) from res5 features.
+    pub fn mask_logits(&self, feats: &Tensor) -> Tensor {
+        self.mask_fcn_logits
+            .forward(&self.conv5_mask.forward(feats).relu())
+    }
+}
+
+/// Picks row k's entry `class[k]` along dim 1 of `t` [K,classes,…] → [K,…].
+pub fn select_class(t: &Tensor, class: &Tensor) -> Tensor {
+    let k = t.size()[0];
+    let rows = Tensor::arange(k, (Kind::Int64, t.device()));
+    t.index(&[Some(rows), Some(class.to_kind(Kind::Int64))])
+}
+
+fn check_boxes(what: &str, boxes: &Tensor, k: i64) -> Result<()> {
+    if boxes.size() != [k, 4] {
+        return Err(Error::Shape(format!(
+            "{what}: boxes {:?}, want [{k}, 4]",
+            boxes.size()
+        )));
+    }
+    Ok(())
+}
+
+/// Pastes mask probabilities `probs` [K,M,M] (box coordinates) into boxes `boxes` [K,4] (image
+/// pixel coordinates of `canvas`'s image) on the canvas: [K, H + 2b, W + 2b] probabilities, zero
+/// outside the box. detectron2's `_do_paste_mask`: bilinear, half-pixel centres, zero padding;
+/// threshold at 0.5 for a binary mask.
+pub fn paste_masks(probs: &Tensor, boxes: &Tensor, canvas: &Canvas) -> Result<Tensor> {
+    let s = probs.size();
+    if s.len() != 3 {
+        return Err(Error::Shape(format!(
+            "paste_masks: masks {s:?}, want [K, M, M]"
+        )));
+    }
+    let k = s[0];
+    check_boxes("paste_masks", boxes, k)?;
+    let dev = probs.device();
+    let (hc, wc) = (canvas.canvas_height() as i64, canvas.canvas_width() as i64);
+    let b = boxes.to_kind(Kind::Float) + canvas.border as f64;
+    let x0 = b.narrow(1, 0, 1);
+    let y0 = b.narrow(1, 1, 1);
+    let bw = (b.narrow(1, 2, 1) - &x0).clamp_min(MIN_SIDE);
+    let bh = (b.narrow(1, 3, 1) - &y0).clamp_min(MIN_SIDE);
+    let u = Tensor::arange(wc, (Kind::Float, dev)).view([1, wc]) + 0.5;
+    let v = Tensor::arange(hc, (Kind::Float, dev)).view([1, hc]) + 0.5;
+    let gx = ((u - x0) / bw * 2.0 - 1.0)
+        .view([k, 1, wc])
+        .expand([k, hc, wc], false);
+    let gy = ((v - y0) / bh * 2.0 - 1.0)
+        .view([k, hc, 1])
+        .expand([k, hc, wc], false);
+    let grid = Tensor::stack(&[gx, gy], -1);
+    // interpolation 0 = bilinear, padding 0 = zeros, align_corners = false.
+    let out = probs
+        .to_kind(Kind::Float)
+        .unsqueeze(1)
+        .f_grid_sampler_2d(&grid, 0, 0, false)?;
+    Ok(out.squeeze_dim(1))
+}
+
+/// Mask targets [K,M,M] in {0,1}: canvas masks `masks` [K, H+2b, W+2b] cropped to `boxes` [K,4]
+/// (image coordinates) and resized, as detectron2's `crop_and_resize` (aligned RoIAlign, ≥ 0.5).
+pub fn crop_mask_targets(
+    masks: &Tensor,
+    boxes: &Tensor,
+    canvas: &Canvas,
+    size: i64,
+) -> Result<Tensor> {
+    let s = masks.size();
+    let want = [canvas.canvas_height() as i64, canvas.canvas_width() as i64];
+    if s.len() != 3 || s[1..] != want {
+        return Err(Error::Shape(format!(
+            "crop_mask_targets: masks {s:?}, want [K, {}, {}]",
+            want[0], want[1]
+        )));
+    }
+    check_boxes("crop_mask_targets", boxes, s[0])?;
+    let roi = RoiAlign {
+        output_size: size,
+        spatial_scale: 1.0,
+        sampling_ratio: 0,
+        aligned: true,
+    };
+    let on_canvas = boxes.to_kind(Kind::Float) + canvas.border as f64;
+    let m = roi.apply(&masks.to_kind(Kind::Float).unsqueeze(1), &on_canvas, None)?;
+    Ok(m.squeeze_dim(1).ge(0.5).to_kind(Kind::Float))
+}
+
+#[cfg(test)]
+pub(crate) mod tests_support {
+    use super::*;
+
+    /// An ellipse canvas mask filling its box (image coordinates) on a small canvas.
+    pub(crate) fn ellipse(canvas: &Canvas, b: [f32; 4]) -> Tensor {
+        let (hc, wc) = (
+            canvas.canvas_height() as usize,
+            canvas.canvas_width() as usize,
+        );
+        let o = canvas.border as f32;
+        let (cx, cy) = ((b[0] + b[2]) / 2.0 + o, (b[1] + b[3]) / 2.0 + o);
+        let (rx, ry) = ((b[2] - b[0]) / 2.0, (b[3] - b[1]) / 2.0);
+        let mut v = vec![0f32; hc * wc];
+        for y in 0..hc {
+            for x in 0..wc {
+                let (dx, dy) = ((x as f32 + 0.5 - cx) / rx, (y as f32 + 0.5 - cy) / ry);
+                if dx * dx + dy * dy <= 1.0 {
+                    v[y * wc + x] = 1.0;
+                }
+            }
+        }
+        Tensor::from_slice(&v).view([1, hc as i64, wc as i64])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tests_support::ellipse;
+    use super::*;
+    use std::path::Path;
+    use tch::Device;
+
+    #[test]
+    fn encode_and_decode_are_inverses() {
+        tch::manual_seed(5);
+        let c = BoxCoder::new([10.0, 10.0, 5.0, 5.0]);
+        let o = (Kind::Float, Device::Cpu);
+        let refs =
+            Tensor::from_slice(&[10.0f32, 20.0, 50.0, 90.0, -30.0, 5.0, 12.0, 40.0]).view([2, 4]);
+        let boxes =
+            Tensor::from_slice(&[0.0f32, 10.0, 80.0, 130.0, -60.0, -20.0, 30.0, 35.0]).view([2, 4]);
+        let d = c.encode(&boxes, &refs);
+        assert!(c.decode(&d, &refs).allclose(&boxes, 1e-4, 1e-4, false));
+        // The identity box encodes to zero; the weights scale the deltas.
+        assert!(c.encode(&refs, &refs).abs().max().double_value(&[]) < 1e-6);
+        let dx = d.double_value(&[0, 0]);
+        let want = 10.0 * ((40.0 - 30.0) / 40.0);
+        assert!((dx - want).abs() < 1e-5, "{dx} vs {want}");
+        // Random deltas decode then encode back ([B,classes,4] shapes broadcast).
+        let r = Tensor::randn([2, 3, 4], o);
+        let refs3 = refs.unsqueeze(1).expand([2, 3, 4], false);
+        let back = c.encode(&c.decode(&r, &refs3), &refs3);
+        assert!(back.allclose(&r, 1e-4, 1e-4, false));
+        // Huge dw is clamped instead of overflowing.
+        let big = Tensor::from_slice(&[0.0f32, 0.0, 1e4, 1e4]).view([1, 4]);
+        let out = c.decode(&big, &refs.narrow(0, 0, 1));
+        assert!(out.isfinite().all().int64_value(&[]) == 1);
+    }
+
+    #[test]
+    fn head_shapes() {
+        let cfg = ModelConfig::load(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/fixture.json"),
+        )
+        .unwrap();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let h = Res5Head::new(&(vs.root() / "head"), &cfg, cfg.gru.hidden, 8);
+        let rois = Tensor::randn([3, cfg.gru.hidden, 14, 14], (Kind::Float, Device::Cpu));
+        let f = h.res5(&rois, true);
+        assert_eq!(f.size(), vec![3, cfg.c5_channels(), 7, 7]);
+        let (l, d) = h.box_outputs(&f);
+        assert_eq!(l.size(), vec![3, 8]);
+        assert_eq!(d.size(), vec![3, 8, 4]);
+        let m = h.mask_logits(&f);
+        assert_eq!(m.size(), vec![3, 8, cfg.mask.size, cfg.mask.size]);
+        let pick = select_class(&d, &Tensor::from_slice(&[0i64, 7, 2]));
+        assert!(pick.get(1).equal(&d.get(1).get(7)));
+        for n in [
+            "head.layer4.0.downsample.0.weight",
+            "head.cls_score.weight",
+            "head.bbox_pred.bias",
+        ] {
+            assert!(vs.variables().contains_key(n), "{n}");
+        }
+    }
+
+    #[test]
+    fn crop_then_paste_recovers_an_amodal_mask_beyond_the_image() {
+        let canvas = Canvas {
+            width: 60,
+            height: 40,
+            border: 12,
+        };
+        // Reaches 10 px left of and 8 px below the image, onto the border.
+        let b = [-10.0f32, 6.0, 30.0, 48.0];
+        let m = ellipse(&canvas, b);
+        let bt = Tensor::from_slice(&b).view([1, 4]);
+        let t = crop_mask_targets(&m, &bt, &canvas, 28).unwrap();
+        assert_eq!(t.size(), vec![1, 28, 28]);
+        // Corners of the box are outside the ellipse, the centre inside.
+        assert_eq!(t.double_value(&[0, 0, 0]), 0.0);
+        assert_eq!(t.double_value(&[0, 14, 14]), 1.0);
+        let p = paste_masks(&t, &bt, &canvas).unwrap();
+        assert_eq!(p.size(), vec![1, 64, 84]);
+        let pm = p.ge(0.5).to_kind(Kind::Float);
+        let inter = (&pm * &m).sum(Kind::Float).double_value(&[]);
+        let union = (&pm + &m).clamp_max(1.0).sum(Kind::Float).double_value(&[]);
+        assert!(inter / union > 0.9, "IoU {}", inter / union);
+        // Nothing outside the box.
+        let outside = p.narrow(2, 0, 1).sum(Kind::Float).double_value(&[])
+            + p.narrow(1, 62, 2).sum(Kind::Float).double_value(&[]);
+        assert_eq!(outside, 0.0);
+        assert!(paste_masks(&t, &bt.view([4]), &canvas).is_err());
+        assert!(crop_mask_targets(&m.narrow(1, 0, 10), &bt, &canvas, 14).is_err());
+    }
+}

@@ -1,0 +1,518 @@
+//! Temporal Mask R-CNN (SPEC §7): ResNet to C4, a conv-GRU over steps, RoIAlign of b_0 on the
+//! fused map, a res5 head with class, amodal box and amodal mask outputs (`docs/model.md`).
+//!
+//! Every step predicts the *first* frame's target: b_0 is its box in frame 0 and the targets
+//! (class, amodal box, amodal mask) are frame 0's, whatever the agent saw since. Boxes are in
+//! model-input pixel coordinates (the frames as handed to the model, `input.width × height`),
+//! exclusive ends, and may leave the image.
+
+pub mod backbone;
+pub mod config;
+pub mod conv_gru;
+pub mod heads;
+pub mod loss;
+pub mod roi;
+
+use crate::{Error, Result};
+use backbone::{LoadReport, ResNetC4};
+use config::ModelConfig;
+use conv_gru::ConvGru;
+use evr_generator::categories::Category;
+use heads::{BoxCoder, Res5Head, select_class};
+use loss::{HeadOutputs, Losses};
+use roi::RoiAlign;
+use std::path::Path;
+use tch::{Device, Kind, Tensor, nn};
+
+/// Number of target classes (the generator's categories).
+pub const CLASSES: i64 = Category::COUNT as i64;
+
+/// C4 stride: the RoIAlign spatial scale is its inverse.
+pub const C4_STRIDE: f64 = 16.0;
+
+/// Training targets of B episodes (frame 0's target, the same for every step).
+#[derive(Debug)]
+pub struct Targets {
+    /// Category index [B] (Int64), `Category::index`.
+    pub class: Tensor,
+    /// Amodal box [B,4] in input pixel coordinates (may leave the image).
+    pub amodal_box: Tensor,
+    /// Amodal mask cropped to the amodal box [B,M,M] in {0,1} ([`heads::crop_mask_targets`]).
+    pub mask: Tensor,
+}
+
+/// What [`TemporalMaskRcnn::forward_train`] returns.
+#[derive(Debug)]
+pub struct TrainOutput {
+    /// The loss terms; `losses.total` is what to backpropagate.
+    pub losses: Losses,
+    /// Class logits [B,S,classes] of the steps in the loss (detached), for train accuracy.
+    pub class_logits: Tensor,
+}
+
+/// Recurrent state of the incremental API: the conv-GRU's fused map.
+#[derive(Debug)]
+pub struct State {
+    /// Fused map [B,hidden,h,w].
+    pub hidden: Tensor,
+    /// Frames seen so far.
+    pub steps: usize,
+}
+
+/// The prediction after a step, for frame 0's target.
+#[derive(Debug)]
+pub struct Prediction {
+    /// Class probabilities [B,classes].
+    pub class_probs: Tensor,
+    /// Amodal box [B,4] in input pixel coordinates (of the predicted class's regressor).
+    pub amodal_box: Tensor,
+    /// Amodal mask probabilities [B,M,M] in `amodal_box` coordinates (predicted class's
+    /// channel); [`heads::paste_masks`] puts them on the canvas.
+    pub mask_probs: Tensor,
+}
+
+/// The Temporal Mask R-CNN; variables live in the VarStore given to [`TemporalMaskRcnn::new`]
+/// under `backbone.*`, `gru.*` and `head.*`.
+#[derive(Debug)]
+pub struct TemporalMaskRcnn {
+    cfg: ModelConfig,
+    backbone: ResNetC4,
+    gru: ConvGru,
+    head: Res5Head,
+    coder: BoxCoder,
+    roi: RoiAlign,
+    device: Device,
+}
+
+fn shape_err<T>(what: &str, got: &Tensor, want: &str) -> Result<T> {
+    Err(Error::Shape(format!(
+        "{what} is {:?} {:?}, want {want}",
+        got.size(),
+        got.kind()
+    )))
+}
+
+impl TemporalMaskRcnn {
+    /// Builds the model in `vs` (random init) and freezes `backbone.freeze_at` stages.
+    pub fn new(vs: &nn::VarStore, cfg: &ModelConfig) -> Result<TemporalMaskRcnn> {
+        cfg.validate().map_err(Error::Shape)?;
+        let root = vs.root();
+        let backbone = ResNetC4::new(&(&root / "backbone"), cfg);
+        let gru = ConvGru::new(
+            &(&root / "gru"),
+            backbone.out_channels,
+            cfg.gru.hidden,
+            cfg.gru.kernel,
+        );
+        let head = Res5Head::new(&(&root / "head"), cfg, cfg.gru.hidden, CLASSES);
+        let model = TemporalMaskRcnn {
+            cfg: cfg.clone(),
+            backbone,
+            gru,
+            head,
+            coder: BoxCoder::new(cfg.box_coder.weights),
+            roi: RoiAlign {
+                output_size: cfg.roi.output_size,
+                spatial_scale: 1.0 / C4_STRIDE,
+                sampling_ratio: cfg.roi.sampling_ratio,
+                aligned: cfg.roi.aligned,
+            },
+            device: vs.device(),
+        };
+        model.freeze(vs);
+        Ok(model)
+    }
+
+    /// The config the model was built from.
+    pub fn config(&self) -> &ModelConfig {
+        &self.cfg
+    }
+
+    /// (Re)applies `freeze_at`: those trunk variables stop requiring gradients, so optimisers
+    /// skip them. Call again after `VarStore::unfreeze`.
+    pub fn freeze(&self, vs: &nn::VarStore) {
+        let prefixes: Vec<String> = ResNetC4::frozen_prefixes(self.cfg.backbone.freeze_at)
+            .into_iter()
+            .map(|p| format!("backbone.{p}"))
+            .collect();
+        for (name, t) in vs.variables() {
+            if prefixes.iter().any(|p| name.starts_with(p)) {
+                let _ = t.set_requires_grad(false);
+            }
+        }
+    }
+
+    /// Loads a torchvision-named ResNet safetensors file into the trunk (and res5 when present).
+    pub fn load_backbone(&self, vs: &nn::VarStore, path: &Path) -> Result<LoadReport> {
+        let r = backbone::load_torchvision(vs, path)?;
+        self.freeze(vs);
+        Ok(r)
+    }
+
+    fn check_frames(&self, what: &str, t: &Tensor, lead: usize) -> Result<()> {
+        let s = t.size();
+        let (h, w) = (self.cfg.input.height, self.cfg.input.width);
+        let ok = s.len() == lead + 3
+            && s[lead..] == [3, h, w]
+            && matches!(
+                t.kind(),
+                Kind::Float | Kind::Double | Kind::Half | Kind::BFloat16
+            );
+        if !ok {
+            let dims = if lead == 2 { "[B,T+1," } else { "[B," };
+            return shape_err(what, t, &format!("{dims}3,{h},{w}] float in [0,1]"));
+        }
+        Ok(())
+    }
+
+    fn check_boxes(what: &str, t: &Tensor, b: i64) -> Result<()> {
+        if t.size() != [b, 4] || !t.is_floating_point() {
+            return shape_err(what, t, &format!("[{b},4] float"));
+        }
+        Ok(())
+    }
+
+    /// Fused maps → class logits, deltas (b_0 RoIs) and mask logits (`mask_boxes` RoIs).
+    fn heads(
+        &self,
+        fused: &Tensor,
+        b0: &Tensor,
+        mask_boxes: &Tensor,
+        train: bool,
+    ) -> Result<HeadOutputs> {
+        let rois = self.roi.apply(fused, b0, None)?;
+        let (class_logits, box_deltas) = self.head.box_outputs(&self.head.res5(&rois, train));
+        let mrois = self.roi.apply(fused, mask_boxes, None)?;
+        let mask_logits = self.head.mask_logits(&self.head.res5(&mrois, train));
+        Ok(HeadOutputs {
+            class_logits,
+            box_deltas,
+            mask_logits,
+        })
+    }
+
+    /// Losses of frames [B,T+1,3,H,W] (RGB in [0,1]) with frame-0 boxes `b0` [B,4]. `train`
+    /// selects batch statistics (false for validation losses). The mask branch pools the GT
+    /// amodal box, as Mask R-CNN trains its mask head on GT-matched boxes.
+    pub fn forward_train(
+        &self,
+        frames: &Tensor,
+        b0: &Tensor,
+        targets: &Targets,
+        train: bool,
+    ) -> Result<TrainOutput> {
+        self.check_frames("frames", frames, 2)?;
+        let s = frames.size();
+        let (b, steps) = (s[0], s[1]);
+        let first = self.cfg.loss.first_step as i64;
+        if steps <= first {
+            return Err(Error::Shape(format!(
+                "{steps} frames, but loss.first_step is {first}"
+            )));
+        }
+        Self::check_boxes("b0", b0, b)?;
+        Self::check_boxes("targets.amodal_box", &targets.amodal_box, b)?;
+        let m = self.cfg.mask.size;
+        if targets.class.size() != [b] || targets.class.is_floating_point() {
+            return shape_err("targets.class", &targets.class, &format!("[{b}] integer"));
+        }
+        if targets.mask.size() != [b, m, m] {
+            return shape_err("targets.mask", &targets.mask, &format!("[{b},{m},{m}]"));
+        }
+        let in_range = targets.class.ge(0).logical_and(&targets.class.lt(CLASSES));
+        if in_range.all().int64_value(&[]) == 0 {
+            return Err(Error::Shape(format!("targets.class outside 0..{CLASSES}")));
+        }
+        let dev = self.device;
+        let frames = frames.to_device(dev);
+        let b0 = b0.to_device(dev).to_kind(Kind::Float);
+        let amodal = targets.amodal_box.to_device(dev).to_kind(Kind::Float);
+        let class = targets.class.to_device(dev);
+        let mask = targets.mask.to_device(dev).to_kind(Kind::Float);
+
+        let (h, w) = (self.cfg.input.height, self.cfg.input.width);
+        // One backbone pass over all B·(T+1) frames (BatchNorm statistics over all of them).
+        let x = backbone::normalize(&frames.reshape([b * steps, 3, h, w]));
+        let c4 = self.backbone.forward(&x, train);
+        let cs = c4.size();
+        let fused = self.gru.seq(&c4.view([b, steps, cs[1], cs[2], cs[3]]));
+        let used = steps - first;
+        let fused = fused
+            .narrow(1, first, used)
+            .reshape([b * used, self.gru.hidden, cs[2], cs[3]]);
+        let rep = |t: &Tensor| t.repeat_interleave_self_int(used, 0, None::<i64>);
+        let out = self.heads(&fused, &rep(&b0), &rep(&amodal), train)?;
+        let deltas = self.coder.encode(&amodal, &b0);
+        let losses = loss::temporal_loss(&out, &class, &deltas, &mask, used, &self.cfg.loss);
+        Ok(TrainOutput {
+            losses,
+            class_logits: out.class_logits.detach().view([b, used, CLASSES]),
+        })
+    }
+
+    /// The state before the first frame of `batch` episodes.
+    pub fn init_state(&self, batch: i64) -> State {
+        let (h, w) = self.cfg.c4_size();
+        State {
+            hidden: self.gru.zero_state(batch, h, w, self.device),
+            steps: 0,
+        }
+    }
+
+    /// Feeds one frame [B,3,H,W] (RGB in [0,1]) and predicts frame 0's target from b_0 [B,4].
+    /// Inference mode (running statistics); wrap in `tch::no_grad` unless gradients are wanted.
+    /// The mask is pooled from the predicted amodal box (detached) of the predicted class.
+    pub fn step(&self, state: &State, frame: &Tensor, b0: &Tensor) -> Result<(State, Prediction)> {
+        self.check_frames("frame", frame, 1)?;
+        let b = frame.size()[0];
+        Self::check_boxes("b0", b0, b)?;
+        if state.hidden.size()[0] != b {
+            return shape_err("state", &state.hidden, &format!("batch {b}"));
+        }
+        let b0 = b0.to_device(self.device).to_kind(Kind::Float);
+        let c4 = self
+            .backbone
+            .forward(&backbone::normalize(&frame.to_device(self.device)), false);
+        let hidden = self.gru.step(&c4, &state.hidden);
+        let rois = self.roi.apply(&hidden, &b0, None)?;
+        let (logits, deltas) = self.head.box_outputs(&self.head.res5(&rois, false));
+        let class_probs = logits.softmax(-1, Kind::Float);
+        let class = class_probs.argmax(-1, false);
+        let amodal_box = self.coder.decode(&select_class(&deltas, &class), &b0);
+        let mrois = self.roi.apply(&hidden, &amodal_box.detach(), None)?;
+        let mask = self.head.mask_logits(&self.head.res5(&mrois, false));
+        let mask_probs = select_class(&mask, &class).sigmoid();
+        Ok((
+            State {
+                hidden,
+                steps: state.steps + 1,
+            },
+            Prediction {
+                class_probs,
+                amodal_box,
+                mask_probs,
+            },
+        ))
+    }
+
+    /// [`TemporalMaskRcnn::step`] over frames [B,S,3,H,W]: one prediction per step.
+    pub fn predict_sequence(&self, frames: &Tensor, b0: &Tensor) -> Result<Vec<Prediction>> {
+        self.check_frames("frames", frames, 2)?;
+        let s = frames.size();
+        let mut state = self.init_state(s[0]);
+        let mut out = Vec::with_capacity(s[1] as usize);
+        for t in 0..s[1] {
+            let (next, p) = self.step(&state, &frames.select(1, t), b0)?;
+            state = next;
+            out.push(p);
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use evr_generator::canvas::Canvas;
+    use tch::nn::OptimizerConfig;
+
+    fn fixture() -> ModelConfig {
+        ModelConfig::load(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/fixture.json"),
+        )
+        .unwrap()
+    }
+
+    /// Frames [N,S,3,H,W], b0 [N,4], targets: an ellipse of a class colour whose amodal box may
+    /// leave the image, half hidden behind a grey bar; the view pans by a few pixels per step.
+    fn synthetic(cfg: &ModelConfig, classes: &[i64], steps: i64) -> (Tensor, Tensor, Targets) {
+        let (h, w) = (cfg.input.height as usize, cfg.input.width as usize);
+        let canvas = Canvas {
+            width: w as u32,
+            height: h as u32,
+            border: 24,
+        };
+        let palette: [[f32; 3]; 8] = [
+            [0.9, 0.1, 0.1],
+            [0.1, 0.9, 0.1],
+            [0.1, 0.1, 0.9],
+            [0.9, 0.9, 0.1],
+            [0.9, 0.1, 0.9],
+            [0.1, 0.9, 0.9],
+            [1.0, 0.6, 0.2],
+            [0.4, 0.2, 0.7],
+        ];
+        let boxes: [[f32; 4]; 4] = [
+            [10.0, 20.0, 60.0, 70.0],
+            [-15.0, 40.0, 40.0, 100.0],
+            [70.0, -10.0, 130.0, 50.0],
+            [40.0, 30.0, 90.0, 80.0],
+        ];
+        let n = classes.len();
+        let mut frames = vec![0f32; n * steps as usize * 3 * h * w];
+        let (mut b0s, mut amodals, mut masks) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, &c) in classes.iter().enumerate() {
+            let a = boxes[i % boxes.len()];
+            let (cx, cy) = ((a[0] + a[2]) / 2.0, (a[1] + a[3]) / 2.0);
+            let (rx, ry) = ((a[2] - a[0]) / 2.0, (a[3] - a[1]) / 2.0);
+            // The occluder hides the right third of the object in frame 0.
+            let occ_x = a[2] - (a[2] - a[0]) / 3.0;
+            for t in 0..steps as usize {
+                let pan = 3.0 * t as f32;
+                for y in 0..h {
+                    for x in 0..w {
+                        let (px, py) = (x as f32 + 0.5 + pan, y as f32 + 0.5);
+                        let (dx, dy) = ((px - cx) / rx, (py - cy) / ry);
+                        let grey = 0.5 + 0.05 * (((x * 7 + y * 13 + i * 5) % 11) as f32 / 11.0);
+                        let mut rgb = [grey; 3];
+                        if dx * dx + dy * dy <= 1.0 {
+                            rgb = palette[c as usize];
+                        }
+                        if px >= occ_x && px < occ_x + 12.0 {
+                            rgb = [0.3; 3];
+                        }
+                        for (ch, v) in rgb.iter().enumerate() {
+                            let idx = (((i * steps as usize + t) * 3 + ch) * h + y) * w + x;
+                            frames[idx] = *v;
+                        }
+                    }
+                }
+            }
+            let vis = [
+                a[0].max(0.0),
+                a[1].max(0.0),
+                occ_x.min(w as f32),
+                a[3].min(h as f32),
+            ];
+            b0s.extend_from_slice(&vis);
+            amodals.extend_from_slice(&a);
+            let m = heads::tests_support::ellipse(&canvas, a);
+            let bt = Tensor::from_slice(&a).view([1, 4]);
+            masks.push(heads::crop_mask_targets(&m, &bt, &canvas, cfg.mask.size).unwrap());
+        }
+        let frames = Tensor::from_slice(&frames).view([n as i64, steps, 3, h as i64, w as i64]);
+        let b0 = Tensor::from_slice(&b0s).view([n as i64, 4]);
+        let targets = Targets {
+            class: Tensor::from_slice(classes),
+            amodal_box: Tensor::from_slice(&amodals).view([n as i64, 4]),
+            mask: Tensor::cat(&masks, 0),
+        };
+        (frames, b0, targets)
+    }
+
+    #[test]
+    fn shapes_errors_and_incremental_equals_batch() {
+        tch::manual_seed(0);
+        let cfg = fixture();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        let (frames, b0, targets) = synthetic(&cfg, &[1, 4], 3);
+        let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
+        assert_eq!(out.class_logits.size(), vec![2, 3, CLASSES]);
+        assert_eq!(out.losses.per_step.size(), vec![3]);
+        assert!(out.losses.total.double_value(&[]).is_finite());
+
+        // Eval-mode forward over the sequence equals feeding the frames one by one.
+        let _g = tch::no_grad_guard();
+        let eval = model.forward_train(&frames, &b0, &targets, false).unwrap();
+        let preds = model.predict_sequence(&frames, &b0).unwrap();
+        assert_eq!(preds.len(), 3);
+        for (t, p) in preds.iter().enumerate() {
+            let want = eval
+                .class_logits
+                .select(1, t as i64)
+                .softmax(-1, Kind::Float);
+            assert!(p.class_probs.allclose(&want, 1e-5, 1e-5, false), "step {t}");
+            assert_eq!(p.amodal_box.size(), vec![2, 4]);
+            assert_eq!(p.mask_probs.size(), vec![2, cfg.mask.size, cfg.mask.size]);
+        }
+        assert_eq!(
+            model.init_state(2).hidden.size(),
+            vec![2, cfg.gru.hidden, 6, 8]
+        );
+
+        // Wrong shapes are errors naming the argument, not panics.
+        let e = model
+            .forward_train(&frames.narrow(3, 0, 50), &b0, &targets, true)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("frames"), "{e}");
+        let e = model.step(
+            &model.init_state(2),
+            &frames.select(1, 0),
+            &b0.narrow(0, 0, 1),
+        );
+        assert!(e.unwrap_err().to_string().contains("b0"));
+        let bad = Targets {
+            class: Tensor::from_slice(&[1i64, 8]),
+            amodal_box: targets.amodal_box.shallow_clone(),
+            mask: targets.mask.shallow_clone(),
+        };
+        assert!(model.forward_train(&frames, &b0, &bad, true).is_err());
+    }
+
+    #[test]
+    fn freeze_at_stops_gradients_of_the_stem_and_res2() {
+        let mut cfg = fixture();
+        cfg.backbone.freeze_at = 2;
+        let vs = nn::VarStore::new(Device::Cpu);
+        let _m = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        for (name, t) in vs.variables() {
+            let frozen = name.starts_with("backbone.conv1.")
+                || name.starts_with("backbone.bn1.")
+                || name.starts_with("backbone.layer1.");
+            if frozen {
+                assert!(!t.requires_grad(), "{name}");
+            } else if name.starts_with("backbone.layer2.") && name.ends_with("weight") {
+                assert!(t.requires_grad(), "{name}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_tiny_model_overfits_a_handful_of_sequences() {
+        tch::manual_seed(7);
+        let cfg = fixture();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        let classes = [0i64, 2, 5, 7];
+        let (frames, b0, targets) = synthetic(&cfg, &classes, 3);
+        let mut opt = nn::Sgd {
+            momentum: 0.9,
+            ..Default::default()
+        }
+        .build(&vs, cfg.training.stage1.lr)
+        .unwrap();
+        let start = std::time::Instant::now();
+        let mut losses = Vec::new();
+        for _ in 0..300 {
+            let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
+            opt.backward_step(&out.losses.total);
+            losses.push(out.losses.total.double_value(&[]));
+        }
+        let first = losses[0];
+        let last = losses[losses.len() - 10..].iter().sum::<f64>() / 10.0;
+        eprintln!(
+            "overfit: loss {first:.3} -> {last:.4} in {:.1} s",
+            start.elapsed().as_secs_f64()
+        );
+        assert!(first / last >= 10.0, "loss {first} -> {last}");
+
+        let _g = tch::no_grad_guard();
+        let preds = model.predict_sequence(&frames, &b0).unwrap();
+        let last = preds.last().unwrap();
+        let got: Vec<i64> = Vec::try_from(last.class_probs.argmax(-1, false)).unwrap();
+        assert_eq!(got, classes.to_vec());
+        // The amodal box is close to the GT (IoU), including the ones beyond the image.
+        let p = &last.amodal_box;
+        let g = &targets.amodal_box;
+        let lo = p.maximum(g);
+        let hi = p.minimum(g);
+        let inter = (hi.select(1, 2) - lo.select(1, 0)).clamp_min(0.0)
+            * (hi.select(1, 3) - lo.select(1, 1)).clamp_min(0.0);
+        let area =
+            |b: &Tensor| (b.select(1, 2) - b.select(1, 0)) * (b.select(1, 3) - b.select(1, 1));
+        let iou = &inter / (area(p) + area(g) - &inter);
+        assert!(iou.min().double_value(&[]) > 0.7, "{iou:?}");
+    }
+}
