@@ -68,6 +68,29 @@ fn bad_input_is_one_line_and_nonzero() {
     let o = evr(&["profiles", "--show", p.to_str().unwrap()]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("nav.steps"));
+    // A dataset instance id given to --target points at --instance; no ANSI codes in logs.
+    let o = evr(&[
+        "render",
+        "--profile",
+        "fixture",
+        "--house",
+        "house-0000",
+        "--pose",
+        "1,1,0",
+        "--target",
+        "train/house-0000/bed/00",
+        "--out",
+        "/tmp/evr-never",
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(
+        e.lines().filter(|l| l.starts_with("error")).count(),
+        1,
+        "{e}"
+    );
+    assert!(e.contains("--instance"), "{e}");
+    assert!(!e.contains('\u{1b}'), "ANSI escape in piped stderr: {e}");
 }
 
 #[test]

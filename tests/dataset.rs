@@ -475,3 +475,33 @@ fn world_and_episode_reproduce_the_stored_rows() {
     }
     assert_eq!(rendered_splits.len(), 3);
 }
+
+/// `evr render --instance` finds a dataset instance and renders its shortest-path episode.
+#[test]
+fn render_a_dataset_instance() {
+    let r = reference();
+    let out = tmp("render-instance");
+    let s = ok(&[
+        "render",
+        "--instance",
+        "val/house-0400/bed/00",
+        "--data",
+        r.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(s.contains("shortest-path actions"), "{s}");
+    let img = image::open(out.join("episode.png")).unwrap();
+    assert!(img.width() > img.height(), "a row of frames");
+    let o = run(&[
+        "render",
+        "--instance",
+        "val/house-0400/bed/99",
+        "--data",
+        r.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no instance"));
+}

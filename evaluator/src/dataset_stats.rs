@@ -232,7 +232,7 @@ mod tests {
         assert_eq!(t.totals(), [3, 2]);
         assert!((t.hard_fraction() - 0.4).abs() < 1e-9);
         assert_eq!(t.visibility[2] + t.visibility[4], 2);
-        assert_eq!(t.visibility[9], 1, "visibility 1.0 lands in the last bin");
+        assert_eq!(t.visibility[9], 2, "0.9 and 1.0 share the last bin");
         assert_eq!(balance_violations(&s), vec!["train sofa: 0.0 % hard"]);
         assert!(markdown(&s).contains("| train | 4 (2/2) |"));
         assert_eq!(json(&s)["train"]["bed"]["hard"], 2);

@@ -63,7 +63,7 @@ fn fig_err(out: &Path) -> impl Fn(String) -> Error + '_ {
 pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
     ensure_font(out)?;
     let err = fig_err(out);
-    let tmp = out.with_extension("png.tmp");
+    let tmp = out.with_extension("tmp.png");
     let (w, h) = (1200u32, 520u32);
     let max = s
         .values()
@@ -91,6 +91,8 @@ pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
             .configure_mesh()
             .disable_x_mesh()
             .x_labels(0)
+            .light_line_style(TRANSPARENT)
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .y_desc("instances")
             .label_style(("sans-serif", 15))
             .draw()
@@ -110,15 +112,14 @@ pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
                 ];
                 chart.draw_series(bars).map_err(|e| err(e.to_string()))?;
             }
+            // Category names centred under their group, in the label area below the axis.
+            let (px, py) = chart.backend_coord(&(k as f64 * 4.0 + 1.0, 0.0));
             let label = Text::new(
                 c.name().to_string(),
-                (k as f64 * 4.0 + 0.3, -(max as f64) * 0.015),
+                (px - 4 * c.name().len() as i32, py + 10),
                 ("sans-serif", 16).into_font().color(&BLACK),
             );
-            chart
-                .plotting_area()
-                .draw(&label)
-                .map_err(|e| err(e.to_string()))?;
+            root.draw(&label).map_err(|e| err(e.to_string()))?;
         }
         for (name, col) in [("easy", EASY), ("hard", HARD)] {
             chart
