@@ -68,7 +68,7 @@ impl World {
             grid,
             actions: p.actions,
             nav: p.nav,
-            camera: p.camera.clone(),
+            camera: p.camera,
             walls,
         }
     }

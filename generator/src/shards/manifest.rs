@@ -94,11 +94,7 @@ impl Manifest {
     }
 
     /// Files of one table and split, in name order.
-    pub fn files_of<'a>(
-        &'a self,
-        table: TableKind,
-        split: Split,
-    ) -> impl Iterator<Item = &'a FileEntry> {
+    pub fn files_of(&self, table: TableKind, split: Split) -> impl Iterator<Item = &FileEntry> {
         self.files
             .iter()
             .filter(move |f| f.table == table && f.split == split)
