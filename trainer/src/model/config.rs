@@ -186,6 +186,16 @@ impl StageConfig {
     }
 }
 
+/// v > 0, false for NaN (so a NaN in a manifest is rejected, not waved through).
+fn gt0(v: f64) -> bool {
+    v > 0.0
+}
+
+/// v ≥ 0, false for NaN.
+fn ge0(v: f64) -> bool {
+    v >= 0.0
+}
+
 impl ModelConfig {
     /// Reads and validates a config file; errors name the file and the field.
     pub fn load(path: impl AsRef<Path>) -> Result<ModelConfig> {
@@ -266,7 +276,7 @@ impl ModelConfig {
                 format!("{} < 1", self.mask.deconv_channels),
             );
         }
-        if self.box_coder.weights.iter().any(|w| !(*w > 0.0)) {
+        if self.box_coder.weights.iter().any(|w| !gt0(*w)) {
             return bad(
                 "box_coder.weights",
                 format!("{:?} must be positive", self.box_coder.weights),
@@ -279,7 +289,7 @@ impl ModelConfig {
             ("loss.mask_weight", l.mask_weight),
             ("loss.smooth_l1_beta", l.smooth_l1_beta),
         ] {
-            if !(v >= 0.0) {
+            if !ge0(v) {
                 return bad(f, format!("{v} must be ≥ 0"));
             }
         }
@@ -290,7 +300,7 @@ impl ModelConfig {
             ("training.stage1", &self.training.stage1),
             ("training.stage3", &self.training.stage3),
         ] {
-            if !(s.lr > 0.0) {
+            if !gt0(s.lr) {
                 return bad(&format!("{name}.lr"), format!("{} must be > 0", s.lr));
             }
             if !(0.0..1.0).contains(&s.momentum) {
@@ -299,7 +309,7 @@ impl ModelConfig {
                     format!("{} not in [0, 1)", s.momentum),
                 );
             }
-            if !(s.weight_decay >= 0.0) {
+            if !ge0(s.weight_decay) {
                 return bad(
                     &format!("{name}.weight_decay"),
                     format!("{} < 0", s.weight_decay),
@@ -308,7 +318,7 @@ impl ModelConfig {
             if s.batch == 0 {
                 return bad(&format!("{name}.batch"), "0".into());
             }
-            if !(s.schedule.gamma > 0.0) || !(s.schedule.warmup_factor > 0.0) {
+            if !gt0(s.schedule.gamma) || !gt0(s.schedule.warmup_factor) {
                 return bad(
                     &format!("{name}.schedule"),
                     "gamma and warmup_factor must be > 0".into(),

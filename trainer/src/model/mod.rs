@@ -485,7 +485,8 @@ mod tests {
         .unwrap();
         let start = std::time::Instant::now();
         let mut losses = Vec::new();
-        for _ in 0..300 {
+        // 100 steps reach ~300× (0.13 s a step on one idle core); the test asks for 10×.
+        for _ in 0..100 {
             let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
             opt.backward_step(&out.losses.total);
             losses.push(out.losses.total.double_value(&[]));
