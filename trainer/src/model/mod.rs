@@ -15,8 +15,9 @@ pub mod roi;
 
 use crate::{Error, Result};
 use backbone::{LoadReport, ResNetC4};
-use config::ModelConfig;
+use config::{InputConfig, ModelConfig};
 use conv_gru::ConvGru;
+use evr_generator::canvas::Canvas;
 use evr_generator::categories::Category;
 use heads::{BoxCoder, Res5Head, select_class};
 use loss::{HeadOutputs, Losses};
@@ -69,6 +70,33 @@ pub struct Prediction {
     /// Amodal mask probabilities [B,M,M] in `amodal_box` coordinates (predicted class's
     /// channel); [`heads::paste_masks`] puts them on the canvas.
     pub mask_probs: Tensor,
+}
+
+/// A prediction at the resolution of the shards' images, for the evaluator.
+#[derive(Debug)]
+pub struct CanvasPrediction {
+    /// Amodal box [B,4] in pixel coordinates of the canvas's image (may leave it, as the shards'
+    /// amodal boxes do).
+    pub amodal_box: Tensor,
+    /// Amodal mask probabilities [B, H+2b, W+2b] on the canvas (threshold 0.5).
+    pub mask_probs: Tensor,
+}
+
+impl Prediction {
+    /// Scales the box from the model input (`input`) to `canvas`'s image and pastes the mask.
+    pub fn on_canvas(&self, input: &InputConfig, canvas: &Canvas) -> Result<CanvasPrediction> {
+        let sx = canvas.width as f64 / input.width as f64;
+        let sy = canvas.height as f64 / input.height as f64;
+        let scale = Tensor::from_slice(&[sx as f32, sy as f32, sx as f32, sy as f32])
+            .to_device(self.amodal_box.device())
+            .view([1, 4]);
+        let amodal_box = self.amodal_box.to_kind(Kind::Float) * scale;
+        let mask_probs = heads::paste_masks(&self.mask_probs, &amodal_box, canvas)?;
+        Ok(CanvasPrediction {
+            amodal_box,
+            mask_probs,
+        })
+    }
 }
 
 /// The Temporal Mask R-CNN; variables live in the VarStore given to [`TemporalMaskRcnn::new`]
@@ -313,7 +341,6 @@ impl TemporalMaskRcnn {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use evr_generator::canvas::Canvas;
     use tch::nn::OptimizerConfig;
 
     fn fixture() -> ModelConfig {
