@@ -479,6 +479,65 @@ mod tests {
     }
 
     #[test]
+    fn paper_model_has_torchvision_resnet50_shapes() {
+        let mut cfg = ModelConfig::load(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/paper.json"),
+        )
+        .unwrap();
+        // Full widths, small frames: the wiring of the paper model without its CPU cost.
+        cfg.input.height = 64;
+        cfg.input.width = 80;
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        let v = vs.variables();
+        // torchvision resnet50's state dict less fc (2) and num_batches_tracked (53).
+        let trunk = v
+            .keys()
+            .filter(|k| k.starts_with("backbone.") || k.starts_with("head.layer4."))
+            .count();
+        assert_eq!(trunk, 265);
+        for (name, shape) in [
+            ("backbone.conv1.weight", vec![64, 3, 7, 7]),
+            ("backbone.layer1.0.downsample.0.weight", vec![256, 64, 1, 1]),
+            ("backbone.layer2.0.conv2.weight", vec![128, 128, 3, 3]),
+            ("backbone.layer3.5.conv3.weight", vec![1024, 256, 1, 1]),
+            ("head.layer4.0.conv1.weight", vec![512, 1024, 1, 1]),
+            ("head.layer4.0.downsample.1.running_var", vec![2048]),
+            ("head.layer4.2.conv3.weight", vec![2048, 512, 1, 1]),
+            ("head.bbox_pred.weight", vec![32, 2048]),
+            ("head.conv5_mask.weight", vec![2048, 256, 2, 2]),
+        ] {
+            assert_eq!(v[name].size(), shape, "{name}");
+        }
+        let (frames, b0, targets) = synthetic(&cfg, &[3], 2);
+        let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
+        assert!(out.losses.total.double_value(&[]).is_finite());
+    }
+
+    #[test]
+    fn a_saved_model_loads_into_a_fresh_one() {
+        let cfg = fixture();
+        let (frames, b0, _) = synthetic(&cfg, &[2, 6], 2);
+        tch::manual_seed(11);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let a = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        let dir = std::env::temp_dir().join(format!("evr-model-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("model.safetensors");
+        vs.save(&path).unwrap();
+        tch::manual_seed(12);
+        let mut vs2 = nn::VarStore::new(Device::Cpu);
+        let b = TemporalMaskRcnn::new(&vs2, &cfg).unwrap();
+        vs2.load(&path).unwrap();
+        let _g = tch::no_grad_guard();
+        let pa = a.predict_sequence(&frames, &b0).unwrap();
+        let pb = b.predict_sequence(&frames, &b0).unwrap();
+        assert!(pa[1].class_probs.equal(&pb[1].class_probs));
+        assert!(pa[1].mask_probs.equal(&pb[1].mask_probs));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
     fn freeze_at_stops_gradients_of_the_stem_and_res2() {
         let mut cfg = fixture();
         cfg.backbone.freeze_at = 2;
