@@ -356,6 +356,21 @@ fn plan_only_checks_quotas_without_rendering() {
     ]);
     let v: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
     assert_eq!(v["instances"]["train"], 8);
+    let hard: u64 = v["hard"]["train"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert!(
+        hard <= 8,
+        "hard instances are counted among the chosen ones"
+    );
+    assert_eq!(
+        v["hard"]["train"].as_object().unwrap().len(),
+        8,
+        "every category"
+    );
     assert!(d.join("plan/train/house-0000.json").exists());
     assert!(
         !d.join("dataset.json").exists(),

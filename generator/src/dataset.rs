@@ -106,6 +106,9 @@ pub struct GenerateReport {
     pub houses: BTreeMap<String, usize>,
     /// Instances per split.
     pub instances: BTreeMap<String, u64>,
+    /// Hard instances (spawn visibility < `hard_below`) per split and category, known from
+    /// the plans alone (so `--plan-only` reports the balance too).
+    pub hard: BTreeMap<String, BTreeMap<String, u64>>,
     /// Episodes written by this run (not counting kept groups).
     pub episodes_written: u64,
     /// Frames rendered by this run.
@@ -609,6 +612,11 @@ fn plan_split(
     let chosen = choose(split, &plans, p)?;
     let n: usize = chosen.iter().map(|v| v.len()).sum();
     report.instances.insert(split.name().into(), n as u64);
+    let hard = report.hard.entry(split.name().into()).or_default();
+    for c in chosen.iter().flatten() {
+        let is_hard = c.spawn.difficulty(p.spawn.hard_below) == Difficulty::Hard;
+        *hard.entry(c.spawn.category.name().into()).or_insert(0) += u64::from(is_hard);
+    }
     Ok(chosen)
 }
 
