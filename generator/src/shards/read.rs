@@ -153,18 +153,40 @@ impl<T: Table> ShardReader<T> {
         self.rows_done
     }
 
+    /// Rows of each row group, from the footer.
+    pub fn group_sizes(&self) -> Vec<usize> {
+        let md = self.meta.metadata();
+        (0..self.info.row_groups)
+            .map(|g| md.row_group(g).num_rows().max(0) as usize)
+            .collect()
+    }
+
     /// Reads the next row group; None at the end of the file.
     pub fn next_group(&mut self) -> Result<Option<Vec<T>>> {
         if self.next_group >= self.info.row_groups {
             return Ok(None);
         }
-        let g = self.next_group;
+        let rows = self.read_group(self.next_group)?;
         self.next_group += 1;
-        let first_row = self.rows_done;
+        self.rows_done += rows.len();
+        Ok(Some(rows))
+    }
+
+    /// Reads row group `g` in any order (a shuffling loader's access); errors name the file
+    /// and the group's first row.
+    pub fn read_group(&self, g: usize) -> Result<Vec<T>> {
         let path = self.path.clone();
+        if g >= self.info.row_groups {
+            return Err(Error::shard(
+                &path,
+                None,
+                format!("no row group {g} (the file has {})", self.info.row_groups),
+            ));
+        }
+        let first_row: usize = self.group_sizes()[..g].iter().sum();
         let file = self.file.try_clone().map_err(|e| Error::io(&path, e))?;
         let meta = self.meta.clone();
-        let rows = guarded(&path, Some(first_row), || {
+        guarded(&path, Some(first_row), || {
             let group_rows = meta.metadata().row_group(g).num_rows().max(0) as usize;
             let reader = ParquetRecordBatchReaderBuilder::new_with_metadata(file, meta)
                 .with_row_groups(vec![g])
@@ -195,9 +217,7 @@ impl<T: Table> ShardReader<T> {
                 ));
             }
             Ok(out)
-        })?;
-        self.rows_done += rows.len();
-        Ok(Some(rows))
+        })
     }
 
     /// Reads every remaining record into memory.

@@ -1,6 +1,7 @@
 //! Tests of the whole storage layer: writer determinism, reader round trip, corrupted files,
 //! manifest checks, and `verify` catching doctored rows.
 use super::manifest::{Manifest, sha256_file, verify_files};
+use super::read::ShardReader;
 use super::schema::{EpisodeRecord, InstanceRecord};
 use super::synth::{synthetic_instance, write_synthetic_dataset};
 use super::verify::{check_episode, check_instance, verify_dataset, verify_file};
@@ -116,6 +117,29 @@ fn writer_is_deterministic_and_round_trips() {
     assert!(read_file::<EpisodeRecord>(&ipath).is_err());
     verify_file::<EpisodeRecord>(&path, &p).unwrap();
     verify_file::<InstanceRecord>(&ipath, &p).unwrap();
+}
+
+#[test]
+fn row_groups_read_in_any_order() {
+    let p = fixture();
+    let (_, es) = sample(&p, 3);
+    let d = tempfile::tempdir().unwrap();
+    let f = write_all(d.path(), &es, opts(3));
+    let r = ShardReader::<EpisodeRecord>::open(&d.path().join(&f[0].name)).unwrap();
+    let sizes = r.group_sizes();
+    assert_eq!(sizes.iter().sum::<usize>(), es.len());
+    assert!(sizes.len() > 1);
+    // Last group first, then the rest: every row where the sequential order has it.
+    let mut start = es.len();
+    for g in (0..sizes.len()).rev() {
+        start -= sizes[g];
+        assert_eq!(
+            r.read_group(g).unwrap(),
+            es[start..start + sizes[g]].to_vec()
+        );
+    }
+    let e = r.read_group(sizes.len()).unwrap_err().to_string();
+    assert!(e.contains("no row group") && e.contains(&f[0].name), "{e}");
 }
 
 #[test]
