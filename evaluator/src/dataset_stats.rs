@@ -35,6 +35,12 @@ impl SplitStats {
             .values()
             .fold([0, 0], |a, c| [a[0] + c[0], a[1] + c[1]])
     }
+    /// `[easy, hard]` of every category in [`Category::ALL`] order (zeros where absent).
+    pub fn category_counts(&self) -> impl Iterator<Item = [u64; 2]> + '_ {
+        Category::ALL
+            .iter()
+            .map(|k| self.per_category.get(k).copied().unwrap_or([0, 0]))
+    }
     /// Hard fraction of the split (0 when empty).
     pub fn hard_fraction(&self) -> f64 {
         fraction(self.totals())
@@ -106,12 +112,9 @@ pub fn markdown(s: &DatasetStats) -> String {
     );
     for split in Split::ALL {
         let st = s.get(&split).cloned().unwrap_or_default();
-        let cells: Vec<String> = Category::ALL
-            .iter()
-            .map(|k| {
-                let [e, h] = st.per_category.get(k).copied().unwrap_or([0, 0]);
-                format!("{} ({e}/{h})", e + h)
-            })
+        let cells: Vec<String> = st
+            .category_counts()
+            .map(|[e, h]| format!("{} ({e}/{h})", e + h))
             .collect();
         let [e, h] = st.totals();
         out += &format!(
@@ -147,12 +150,9 @@ pub fn latex(s: &DatasetStats) -> String {
     );
     for split in Split::ALL {
         let st = s.get(&split).cloned().unwrap_or_default();
-        let cells: Vec<String> = Category::ALL
-            .iter()
-            .map(|k| {
-                let [e, h] = st.per_category.get(k).copied().unwrap_or([0, 0]);
-                (e + h).to_string()
-            })
+        let cells: Vec<String> = st
+            .category_counts()
+            .map(|[e, h]| (e + h).to_string())
             .collect();
         let [e, h] = st.totals();
         out += &format!(
