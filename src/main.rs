@@ -39,6 +39,10 @@ enum Command {
     Stats(commands::stats::Args),
     /// Join the manifests of --shard K/N runs into one dataset.json.
     Merge(commands::merge::Args),
+    /// Train the perception model: stage 1 (passive or shortest paths) or 3 (active paths).
+    Train(commands::train::Args),
+    /// Run a trained perception model over a split and write its predictions table.
+    Predict(commands::predict::Args),
     /// The whole pipeline on a profile, as far as it is built (generate, verify, stats).
     Reproduce(commands::reproduce::Args),
     /// Benchmarks (last output line is one JSON object).
@@ -63,6 +67,8 @@ fn main() {
         Command::Verify(a) => commands::verify::run(a),
         Command::Stats(a) => commands::stats::run(a),
         Command::Merge(a) => commands::merge::run(a),
+        Command::Train(a) => commands::train::run(a),
+        Command::Predict(a) => commands::predict::run(a),
         Command::Reproduce(a) => commands::reproduce::run(a, &manifests),
     };
     if let Err(e) = result {

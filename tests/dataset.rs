@@ -437,6 +437,7 @@ fn world_and_episode_reproduce_the_stored_rows() {
                 }
             }
             TableKind::Episodes => episodes.extend(read_file::<EpisodeRecord>(&path).unwrap()),
+            TableKind::Predictions => panic!("a dataset lists no predictions"),
         }
     }
     let mut worlds: BTreeMap<String, World> = BTreeMap::new();

@@ -141,9 +141,146 @@ pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
     std::fs::rename(&tmp, out).map_err(|e| err(e.to_string()))
 }
 
+/// Training curves of a run from its `metrics.jsonl`: the training loss per step (left) and
+/// the validation metrics per epoch with the copy baselines dashed (right). Written atomically.
+pub fn training_curves(metrics: &Path, out: &Path) -> Result<()> {
+    ensure_font(out)?;
+    let err = fig_err(out);
+    let text = std::fs::read_to_string(metrics).map_err(|e| Error::Figure {
+        path: metrics.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let mut loss: Vec<(f64, f64)> = Vec::new();
+    let mut val: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let v: serde_json::Value = serde_json::from_str(line).map_err(|e| Error::Figure {
+            path: metrics.to_path_buf(),
+            message: format!("line {}: {e}", n + 1),
+        })?;
+        let num = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+        match v["kind"].as_str() {
+            Some("train") => loss.push((num("step"), num("loss"))),
+            Some("val") => val.push((
+                num("epoch"),
+                [num("class_acc"), num("box_iou"), num("mask_iou")],
+                [
+                    num("baseline_class_acc"),
+                    num("baseline_box_iou"),
+                    num("baseline_mask_iou"),
+                ],
+            )),
+            _ => {}
+        }
+    }
+    let tmp = out.with_extension("tmp.png");
+    {
+        let root = BitMapBackend::new(&tmp, (1200, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let (left, right) = root.split_horizontally(600);
+        let max_step = loss.iter().map(|p| p.0).fold(1.0, f64::max);
+        let max_loss = loss
+            .iter()
+            .map(|p| p.1)
+            .filter(|x| x.is_finite())
+            .fold(1e-3, f64::max);
+        let mut c = ChartBuilder::on(&left)
+            .margin(14)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .caption("training loss", ("sans-serif", 20))
+            .build_cartesian_2d(0f64..max_step, 0f64..max_loss * 1.05)
+            .map_err(|e| err(e.to_string()))?;
+        c.configure_mesh()
+            .x_desc("step")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        c.draw_series(LineSeries::new(loss.iter().copied(), EASY.stroke_width(2)))
+            .map_err(|e| err(e.to_string()))?;
+
+        let max_epoch = val.iter().map(|p| p.0).fold(1.0, f64::max);
+        let mut c = ChartBuilder::on(&right)
+            .margin(14)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .caption("validation (dashed: copy baselines)", ("sans-serif", 20))
+            .build_cartesian_2d(0.5f64..max_epoch + 0.5, 0f64..1f64)
+            .map_err(|e| err(e.to_string()))?;
+        c.configure_mesh()
+            .x_desc("epoch")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        let colours = [
+            RGBColor(31, 119, 180),
+            RGBColor(255, 127, 14),
+            RGBColor(44, 160, 44),
+        ];
+        for (k, name) in ["Clss-Acc", "ABox-IoU", "AMask-IoU"].iter().enumerate() {
+            let col = colours[k];
+            c.draw_series(LineSeries::new(
+                val.iter().map(|p| (p.0, p.1[k])),
+                col.stroke_width(2),
+            ))
+            .map_err(|e| err(e.to_string()))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+            if let Some(b) = val.last().map(|p| p.2[k]).filter(|b| b.is_finite()) {
+                c.draw_series(DashedLineSeries::new(
+                    [(0.5, b), (max_epoch + 0.5, b)],
+                    6,
+                    4,
+                    col.stroke_width(1),
+                ))
+                .map_err(|e| err(e.to_string()))?;
+            }
+        }
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| err(e.to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn training_curves_draw_from_metrics_jsonl() {
+        let dir = std::env::temp_dir().join(format!("evr-curves-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let m = dir.join("metrics.jsonl");
+        let mut lines = String::new();
+        for s in 1..=20 {
+            lines += &format!(
+                "{{\"kind\":\"train\",\"step\":{s},\"loss\":{}}}\n",
+                3.0 / s as f64
+            );
+        }
+        for e in 1..=2 {
+            lines += &format!(
+                "{{\"kind\":\"val\",\"epoch\":{e},\"class_acc\":0.{e},\"box_iou\":0.5,\"mask_iou\":0.4,\
+                 \"baseline_class_acc\":0.2,\"baseline_box_iou\":0.3,\"baseline_mask_iou\":0.3}}\n"
+            );
+        }
+        std::fs::write(&m, lines).unwrap();
+        let p = dir.join("curves.png");
+        training_curves(&m, &p).unwrap();
+        let img = image::open(&p).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (1200, 480));
+        // The loss line (blue) is drawn.
+        assert!(img.pixels().any(|px| px.0 == [EASY.0, EASY.1, EASY.2]));
+        std::fs::write(&m, "not json\n").unwrap();
+        let e = training_curves(&m, &p).unwrap_err().to_string();
+        assert!(e.contains("metrics.jsonl") && e.contains("line 1"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn figure_3_is_a_png_with_both_colours() {

@@ -57,6 +57,46 @@ enum What {
         #[command(flatten)]
         render: super::render::RenderArgs,
     },
+    /// The perception loader: decoded frames/s and episodes/s, training steps on preloaded
+    /// batches against steps through the loader, and pyarrow + Pillow on the same shards.
+    Loader {
+        /// Profile (name or path): without --data, a scratch dataset of its first --houses
+        /// train houses is generated (and reused while it exists).
+        #[arg(long, default_value = "ci")]
+        profile: String,
+        /// An existing dataset directory instead of the scratch one.
+        #[arg(long)]
+        data: Option<std::path::PathBuf>,
+        /// Train houses of the scratch dataset.
+        #[arg(long, default_value_t = 4)]
+        houses: usize,
+        /// Scratch folder (the dataset goes to <out>/<profile>).
+        #[arg(long, default_value = "/tmp/evr-bench-loader")]
+        out: std::path::PathBuf,
+        /// Model config (default manifests/models/<profile>.json).
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Episodes per batch (default: the config's stage-1 batch).
+        #[arg(long)]
+        batch: Option<usize>,
+        /// Decode and libtorch threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Batches in the loader-only pass.
+        #[arg(long, default_value_t = 12)]
+        batches: usize,
+        /// Timed training steps per training pass.
+        #[arg(long, default_value_t = 4)]
+        train_steps: usize,
+        /// cpu, cuda or cuda:N.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// Skip the pyarrow + Pillow peer.
+        #[arg(long)]
+        no_peer: bool,
+        #[command(flatten)]
+        render: super::render::RenderArgs,
+    },
     /// Render spawn-like views of generated houses at the profile's size: RGB + ids + depth
     /// read back, plus the target's amodal mask on the canvas.
     Render {
@@ -99,6 +139,48 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             workers,
             render,
         } => generate_bench(&profile, houses, &out, workers, &render, manifests),
+        What::Loader {
+            profile,
+            data,
+            houses,
+            out,
+            config,
+            batch,
+            threads,
+            batches,
+            train_steps,
+            device,
+            no_peer,
+            render,
+        } => {
+            let data = match data {
+                Some(d) => d,
+                None => scratch_dataset(&profile, houses, &out, &render, manifests)?,
+            };
+            let config =
+                config.unwrap_or_else(|| manifests.join("models").join(format!("{profile}.json")));
+            let mut r = serde_json::to_value(evr_trainer::bench::loader_bench(
+                &evr_trainer::bench::LoaderBenchOptions {
+                    data: data.clone(),
+                    config,
+                    batch,
+                    threads,
+                    batches,
+                    train_steps,
+                    device,
+                },
+            )?)?;
+            r["bench"] = "loader".into();
+            r["profile"] = profile.clone().into();
+            if !no_peer {
+                let peer = loader_peer(&data, threads)?;
+                let ours = r["decoded_frames_per_second"].as_f64().unwrap_or(0.0);
+                r["peer_decoded_frames_per_second"] = peer.into();
+                r["ratio_to_peer"] = (ours / peer.max(1e-9)).into();
+            }
+            println!("{r}");
+            Ok(())
+        }
         What::Render {
             profile,
             houses,
@@ -275,6 +357,79 @@ fn houses(profile: &str, queries: usize, manifests: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The bench profile: the first `houses` train houses of `full`, its train quotas scaled to
+/// them, every episode kind of the full profile.
+fn bench_profile(full: &Profile, houses: usize) -> (Profile, usize) {
+    let mut p = full.clone();
+    p.name = format!("{}-bench", full.name);
+    let train = full.split(Split::Train).clone();
+    let n = houses.clamp(1, train.houses);
+    let mut sc = train.clone();
+    sc.houses = n;
+    for q in sc.quota.values_mut() {
+        *q = ((*q as f64) * n as f64 / train.houses as f64).round() as u32;
+    }
+    p.splits.insert(Split::Train, sc);
+    (p, n)
+}
+
+/// `<out>/<profile>`: a train-only dataset of the first `houses` houses, generated once.
+fn scratch_dataset(
+    profile: &str,
+    houses: usize,
+    out: &Path,
+    render: &super::render::RenderArgs,
+    manifests: &Path,
+) -> Result<std::path::PathBuf> {
+    use evr_generator::dataset::{GenerateOptions, ShardSpec};
+    let full = Profile::resolve(profile, manifests)?;
+    let dir = out.join(&full.name);
+    if dir.join(evr_generator::shards::MANIFEST_FILE).is_file() {
+        return Ok(dir);
+    }
+    let (p, _) = bench_profile(&full, houses);
+    let lists = HouseLists::load(manifests)?;
+    let opts = GenerateOptions {
+        out: dir.clone(),
+        shard: ShardSpec::ALL,
+        workers: 2,
+        renderer: render.options()?,
+        splits: vec![Split::Train],
+        plan_only: false,
+    };
+    let bars = super::generate::Bars(std::sync::Mutex::new(None));
+    evr_generator::dataset::generate(&p, &lists, &opts, &bars)?;
+    Ok(dir)
+}
+
+/// pyarrow + Pillow decoding the same shards (`scripts/bench_loader_peer.py`): frames/s.
+fn loader_peer(data: &Path, threads: usize) -> Result<f64> {
+    let python = std::env::var("EVR_PYTHON").unwrap_or_else(|_| ".deps/venv/bin/python".into());
+    let o = std::process::Command::new(&python)
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scripts/bench_loader_peer.py"
+        ))
+        .arg(data)
+        .args(["--threads", &threads.to_string()])
+        .output()
+        .map_err(|e| anyhow::anyhow!("{python}: {e} (set EVR_PYTHON or pass --no-peer)"))?;
+    if !o.status.success() {
+        anyhow::bail!(
+            "bench_loader_peer.py failed: {}",
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        );
+    }
+    let text = String::from_utf8_lossy(&o.stdout);
+    let v: serde_json::Value = serde_json::from_str(text.lines().last().unwrap_or("{}"))?;
+    v["decoded_frames_per_second"]
+        .as_f64()
+        .ok_or_else(|| anyhow::anyhow!("bench_loader_peer.py printed no frame rate"))
+}
+
 fn generate_bench(
     profile: &str,
     houses: usize,
@@ -288,16 +443,7 @@ fn generate_bench(
     let lists = HouseLists::load(manifests)?;
     // The bench profile: N train houses, the train quotas scaled to them, every episode kind of
     // the full profile (random paths as in its test split) so that per-frame costs are real.
-    let mut p = full.clone();
-    p.name = format!("{}-bench", full.name);
-    let train = full.split(Split::Train).clone();
-    let n = houses.clamp(1, train.houses);
-    let mut sc = train.clone();
-    sc.houses = n;
-    for q in sc.quota.values_mut() {
-        *q = ((*q as f64) * n as f64 / train.houses as f64).round() as u32;
-    }
-    p.splits.insert(Split::Train, sc);
+    let (p, n) = bench_profile(&full, houses);
     let _ = std::fs::remove_dir_all(out);
     let opts = GenerateOptions {
         out: out.to_path_buf(),

@@ -1,8 +1,12 @@
 //! EVR models and training (libtorch through tch). This crate reads the generator's shards and
 //! uses its renderer for stage-2 reinforcement learning; it never writes generator state.
 
+pub mod bench;
+pub mod data;
 pub mod device;
 pub mod model;
+pub mod predict;
+pub mod train;
 
 /// Errors of the trainer crate.
 #[derive(Debug, thiserror::Error)]
@@ -29,6 +33,21 @@ pub enum Error {
         /// What is wrong, naming the tensor.
         message: String,
     },
+    /// A shard or dataset directory cannot be used for training (names the file and the row
+    /// group; generator errors name the row).
+    #[error("{}: {message}", path.display())]
+    Data {
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A checkpoint cannot be written, read, or does not fit the model.
+    #[error("checkpoint {0}")]
+    Checkpoint(String),
+    /// The loader could not be set up or its thread failed.
+    #[error("loader: {0}")]
+    Loader(String),
     /// Tensors handed to the model have the wrong shapes or values.
     #[error("model input: {0}")]
     Shape(String),

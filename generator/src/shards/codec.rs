@@ -128,6 +128,53 @@ pub fn decode_rgb(bytes: &[u8]) -> Result<(u32, u32, Vec<u8>)> {
     Ok((rgb.width(), rgb.height(), rgb.into_raw()))
 }
 
+/// Decodes JPEG or PNG bytes of a `w × h` RGB image into `out` (`w·h·3` bytes, row-major): the
+/// loader's path, writing straight into a batch buffer. JPEG goes through libjpeg-turbo when
+/// the `turbojpeg` feature is on (about twice as fast as zune-jpeg), else through `image`.
+pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<()> {
+    if out.len() != w as usize * h as usize * 3 {
+        return Err(img_err(
+            "decode",
+            format!("buffer of {} bytes for a {w}x{h} RGB image", out.len()),
+        ));
+    }
+    let (fw, fh) = dimensions(bytes)?;
+    if (fw, fh) != (w, h) {
+        return Err(img_err(
+            "decode",
+            format!("frame is {fw}x{fh}, expected {w}x{h}"),
+        ));
+    }
+    #[cfg(feature = "turbojpeg")]
+    if sniff(bytes) == Some(ImageFormat::Jpeg) {
+        thread_local! {
+            static DEC: std::cell::RefCell<Option<turbojpeg::Decompressor>> =
+                const { std::cell::RefCell::new(None) };
+        }
+        return DEC.with(|d| {
+            let mut d = d.borrow_mut();
+            if d.is_none() {
+                *d = Some(turbojpeg::Decompressor::new().map_err(|e| img_err("decode", e))?);
+            }
+            let Some(dec) = d.as_mut() else {
+                return Err(img_err("decode", "no decompressor"));
+            };
+            let image = turbojpeg::Image {
+                pixels: out,
+                width: w as usize,
+                pitch: w as usize * 3,
+                height: h as usize,
+                format: turbojpeg::PixelFormat::RGB,
+            };
+            dec.decompress(bytes, image)
+                .map_err(|e| img_err("decode", e))
+        });
+    }
+    let (_, _, rgb) = decode_rgb(bytes)?;
+    out.copy_from_slice(&rgb);
+    Ok(())
+}
+
 /// Reads only the header: `(width, height)` of JPEG or PNG bytes.
 pub fn dimensions(bytes: &[u8]) -> Result<(u32, u32)> {
     let fmt = match sniff(bytes) {

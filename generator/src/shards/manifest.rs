@@ -21,6 +21,8 @@ pub enum TableKind {
     Instances,
     /// One row per episode (`episodes-*.parquet`).
     Episodes,
+    /// One row per (episode, step) of a model's predictions (`predictions-*.parquet`).
+    Predictions,
 }
 
 impl TableKind {
@@ -29,6 +31,7 @@ impl TableKind {
         match self {
             TableKind::Instances => "instances",
             TableKind::Episodes => "episodes",
+            TableKind::Predictions => "predictions",
         }
     }
 }

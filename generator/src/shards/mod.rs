@@ -15,7 +15,8 @@ pub use manifest::{FileEntry, MANIFEST_FILE, Manifest, TableKind};
 pub use read::{FileInfo, ShardReader, read_file, read_file_info};
 pub use rle::Rle;
 pub use schema::{
-    Difficulty, EpisodeRecord, FrameImage, InstanceRecord, PathKind, SCHEMA_VERSION, Table,
+    Difficulty, EpisodeKey, EpisodeRecord, FrameImage, InstanceRecord, PathKind, PredictionRecord,
+    SCHEMA_VERSION, Table,
 };
 pub use write::{ShardWriter, WriterOptions, file_stem};
 

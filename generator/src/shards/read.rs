@@ -4,8 +4,10 @@
 //! Arbitrary bytes give an `Err`, never a panic: every access is checked, and as a last line
 //! of defence the Parquet decoding itself runs under `catch_unwind` (a panic inside a
 //! dependency on a malformed file becomes [`Error::Shard`]).
-use super::schema::{EVR_METADATA_KEY, SCHEMA_VERSION, Table};
+use super::schema::{EVR_METADATA_KEY, EpisodeKey, EpisodeRecord, SCHEMA_VERSION, Table};
 use crate::error::{Error, Result};
+use arrow::record_batch::RecordBatch;
+use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{
     ArrowReaderMetadata, ArrowReaderOptions, ParquetRecordBatchReaderBuilder,
 };
@@ -94,7 +96,6 @@ pub fn read_file_info(path: &Path) -> Result<FileInfo> {
 /// Streams the records of one shard file, a row group at a time.
 pub struct ShardReader<T: Table> {
     path: PathBuf,
-    file: File,
     meta: ArrowReaderMetadata,
     info: FileInfo,
     next_group: usize,
@@ -107,7 +108,7 @@ pub struct ShardReader<T: Table> {
 impl<T: Table> ShardReader<T> {
     /// Opens `path` and checks schema version, table name and columns.
     pub fn open(path: &Path) -> Result<ShardReader<T>> {
-        let (file, meta, info) = load_metadata(path)?;
+        let (_file, meta, info) = load_metadata(path)?;
         if info.table != T::NAME {
             return Err(Error::shard(
                 path,
@@ -127,7 +128,6 @@ impl<T: Table> ShardReader<T> {
         }
         Ok(ShardReader {
             path: path.to_path_buf(),
-            file,
             meta,
             info,
             next_group: 0,
@@ -184,37 +184,77 @@ impl<T: Table> ShardReader<T> {
             ));
         }
         let first_row: usize = self.group_sizes()[..g].iter().sum();
-        let file = self.file.try_clone().map_err(|e| Error::io(&path, e))?;
-        let meta = self.meta.clone();
+        let group_rows = self.group_sizes()[g];
+        let batches = self.group_batches(g, None)?;
         guarded(&path, Some(first_row), || {
-            let group_rows = meta.metadata().row_group(g).num_rows().max(0) as usize;
-            let reader = ParquetRecordBatchReaderBuilder::new_with_metadata(file, meta)
-                .with_row_groups(vec![g])
-                .with_batch_size(group_rows.clamp(1, 1 << 16))
-                .build()
-                .map_err(|e| Error::shard(&path, Some(first_row), e.to_string()))?;
             let mut out = Vec::with_capacity(group_rows.min(1 << 16));
-            for batch in reader {
-                let batch = batch
-                    .map_err(|e| Error::shard(&path, Some(first_row + out.len()), e.to_string()))?;
-                let recs = T::from_batch(&batch).map_err(|e| {
+            for batch in &batches {
+                let recs = T::from_batch(batch).map_err(|e| {
                     Error::shard(
                         &path,
                         Some(first_row + out.len() + e.row.unwrap_or(0)),
-                        e.message,
+                        format!("row group {g}: {}", e.message),
                     )
                 })?;
                 out.extend(recs);
             }
-            if out.len() != group_rows {
-                return Err(Error::shard(
-                    &path,
-                    Some(first_row),
-                    format!(
-                        "row group {g} yielded {} rows, footer says {group_rows}",
-                        out.len()
-                    ),
-                ));
+            Ok(out)
+        })
+    }
+
+    /// Reads only the named top-level columns of row group `g` as Arrow batches (column
+    /// projection: the other columns are neither read nor decompressed). Unknown names are an
+    /// error naming the column.
+    pub fn read_group_columns(&self, g: usize, columns: &[&str]) -> Result<Vec<RecordBatch>> {
+        let schema = T::schema();
+        let mut roots = Vec::with_capacity(columns.len());
+        for c in columns {
+            let i = schema.index_of(c).map_err(|_| {
+                Error::shard(
+                    &self.path,
+                    None,
+                    format!("table {} has no column `{c}`", T::NAME),
+                )
+            })?;
+            roots.push(i);
+        }
+        self.group_batches(g, Some(roots))
+    }
+
+    /// The Arrow batches of row group `g` (all columns, or the given root columns). Each call
+    /// opens its own file handle, so row groups may be read from several threads at once.
+    fn group_batches(&self, g: usize, roots: Option<Vec<usize>>) -> Result<Vec<RecordBatch>> {
+        let path = self.path.clone();
+        if g >= self.info.row_groups {
+            return Err(Error::shard(
+                &path,
+                None,
+                format!("no row group {g} (the file has {})", self.info.row_groups),
+            ));
+        }
+        let first_row: usize = self.group_sizes()[..g].iter().sum();
+        let group_rows = self.group_sizes()[g];
+        let file = File::open(&path).map_err(|e| Error::io(&path, e))?;
+        let meta = self.meta.clone();
+        let at = |e: String| Error::shard(&path, Some(first_row), format!("row group {g}: {e}"));
+        guarded(&path, Some(first_row), || {
+            let mut builder = ParquetRecordBatchReaderBuilder::new_with_metadata(file, meta)
+                .with_row_groups(vec![g])
+                .with_batch_size(group_rows.clamp(1, 1 << 16));
+            if let Some(roots) = roots {
+                let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
+                builder = builder.with_projection(mask);
+            }
+            let reader = builder.build().map_err(|e| at(e.to_string()))?;
+            let mut out = Vec::new();
+            let mut rows = 0;
+            for batch in reader {
+                let batch = batch.map_err(|e| at(e.to_string()))?;
+                rows += batch.num_rows();
+                out.push(batch);
+            }
+            if rows != group_rows {
+                return Err(at(format!("yielded {rows} rows, footer says {group_rows}")));
             }
             Ok(out)
         })
@@ -225,6 +265,24 @@ impl<T: Table> ShardReader<T> {
         let mut out = Vec::new();
         while let Some(g) = self.next_group()? {
             out.extend(g);
+        }
+        Ok(out)
+    }
+}
+
+impl ShardReader<EpisodeRecord> {
+    /// The [`EpisodeKey`]s of row group `g`, reading only their three columns.
+    pub fn read_keys(&self, g: usize) -> Result<Vec<EpisodeKey>> {
+        let mut out = Vec::new();
+        for batch in self.read_group_columns(g, &EpisodeKey::COLUMNS)? {
+            let keys = EpisodeKey::from_batch(&batch).map_err(|e| {
+                Error::shard(
+                    &self.path,
+                    e.row.map(|r| r + out.len()),
+                    format!("row group {g}: {}", e.message),
+                )
+            })?;
+            out.extend(keys);
         }
         Ok(out)
     }

@@ -28,7 +28,10 @@ pub const HF_METADATA_KEY: &str = "huggingface";
 pub const EVR_METADATA_KEY: &str = "evr";
 
 use super::manifest::TableKind;
+
+mod predictions;
 pub use crate::bbox::PixelBox;
+pub use predictions::PredictionRecord;
 
 /// Instance difficulty (SPEC §4): hard when visibility < `spawn.hard_below`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -684,6 +687,41 @@ fn check_schema<T: Table>(b: &RecordBatch) -> std::result::Result<(), DecodeErro
         ));
     }
     Ok(())
+}
+
+/// Which instance and path an episode row is: the few columns a loader indexes episodes by,
+/// read by projection ([`crate::shards::ShardReader::read_keys`]) without the frames.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EpisodeKey {
+    /// The instance (row of `instances`).
+    pub instance_id: String,
+    /// Path kind.
+    pub path_kind: PathKind,
+    /// k among paths of that kind.
+    pub path_index: u32,
+}
+
+impl EpisodeKey {
+    /// The projected columns.
+    pub const COLUMNS: [&'static str; 3] = ["instance_id", "path_kind", "path_index"];
+
+    /// Keys of a batch holding (at least) [`EpisodeKey::COLUMNS`].
+    pub fn from_batch(b: &RecordBatch) -> std::result::Result<Vec<EpisodeKey>, DecodeError> {
+        let inst = col::<StringArray>(b, "instance_id")?;
+        let kind = col::<StringArray>(b, "path_kind")?;
+        let pidx = col::<UInt32Array>(b, "path_index")?;
+        (0..b.num_rows())
+            .map(|i| {
+                let k = s_at(kind, i)?;
+                Ok(EpisodeKey {
+                    instance_id: s_at(inst, i)?.to_string(),
+                    path_kind: PathKind::from_name(k)
+                        .ok_or_else(|| derr(Some(i), format!("unknown path_kind {k:?}")))?,
+                    path_index: p_at(pidx, i)?,
+                })
+            })
+            .collect()
+    }
 }
 
 fn col<'a, A: Array + 'static>(

@@ -317,9 +317,12 @@ pub fn load_torchvision(vs: &nn::VarStore, path: &Path) -> Result<LoadReport> {
     };
     let file = Tensor::read_safetensors(path).map_err(|e| err(e.to_string()))?;
     let vars: HashMap<String, Tensor> = vs.variables();
-    let mut loaded = std::collections::HashSet::new();
+    // Checked in name order (the first error is the same on every run) and in full before
+    // anything is copied, so a bad file leaves the model as it was.
+    let mut file = file;
+    file.sort_by(|a, b| a.0.cmp(&b.0));
     let mut ignored = Vec::new();
-    let _guard = tch::no_grad_guard();
+    let mut plan = Vec::new();
     for (name, t) in &file {
         let Some(target) = torchvision_to_model(name) else {
             ignored.push(name.clone());
@@ -337,6 +340,11 @@ pub fn load_torchvision(vs: &nn::VarStore, path: &Path) -> Result<LoadReport> {
                 var.size()
             )));
         }
+        plan.push((name, t, target, var));
+    }
+    let mut loaded = std::collections::HashSet::new();
+    let _guard = tch::no_grad_guard();
+    for (name, t, target, var) in plan {
         let mut var = var.shallow_clone();
         var.f_copy_(&t.to_kind(var.kind()).to_device(var.device()))
             .map_err(|e| err(format!("copying `{name}`: {e}")))?;
@@ -524,6 +532,15 @@ mod tests {
         let wide = cfg(18, 0.25, NormKind::FrozenBn);
         let vs2 = nn::VarStore::new(Device::Cpu);
         let _n2 = ResNetC4::new(&(vs2.root() / "backbone"), &wide);
+        let _l4b = Stage::new(
+            &(vs2.root() / "head" / "layer4"),
+            64,
+            128,
+            2,
+            2,
+            false,
+            wide.backbone.norm,
+        );
         let e = load_torchvision(&vs2, &path).unwrap_err().to_string();
         assert!(
             e.contains("resnet18.safetensors") && e.contains("the model's"),

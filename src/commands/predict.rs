@@ -1,0 +1,68 @@
+//! `evr predict`: a trained perception model over a split, writing the predictions table the
+//! evaluator reads. Ends with one JSON line (output, rows, last-step metrics, seconds).
+use anyhow::{Context, Result};
+use evr_generator::profile::Split;
+use evr_trainer::data::Paths;
+use evr_trainer::predict::{self, PredictOptions};
+use std::path::PathBuf;
+
+/// Arguments of `evr predict`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A checkpoint file, or a run directory (its best checkpoint).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Dataset or rollout directory.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Split: train, val or test.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+    /// Episodes: passive, shortest, random or active.
+    #[arg(long, default_value = "shortest")]
+    pub paths: String,
+    /// Feed frame 0 repeated T+1 times (the PP* view).
+    #[arg(long)]
+    pub replicate_first: bool,
+    /// Output directory (predictions-<split>-<paths>[-replicated]-00000.parquet and .json).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// cpu, cuda or cuda:N.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    /// libtorch and decoding threads (0: libtorch's default).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Episodes per batch.
+    #[arg(long, default_value_t = 8)]
+    pub batch: usize,
+    /// Only the first N instances of the split.
+    #[arg(long)]
+    pub instances: Option<usize>,
+}
+
+/// Runs the subcommand.
+pub fn run(a: Args) -> Result<()> {
+    let split = Split::from_name(&a.split)
+        .with_context(|| format!("--split {}: want train, val or test", a.split))?;
+    let paths = Paths::from_name(&a.paths).with_context(|| {
+        format!(
+            "--paths {}: want passive, shortest, random or active",
+            a.paths
+        )
+    })?;
+    let report = predict::predict(&PredictOptions {
+        model: a.model,
+        data: a.data,
+        split,
+        paths,
+        replicate_first: a.replicate_first,
+        out: a.out,
+        device: a.device,
+        threads: a.threads,
+        batch: a.batch,
+        instances: a.instances,
+    })?;
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}

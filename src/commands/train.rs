@@ -1,0 +1,107 @@
+//! `evr train`: perception stages 1 and 3 (Temporal Mask R-CNN from the shards). Ends with one
+//! JSON line (run dir, best epoch, val metrics, the copy baselines, seconds) on stdout.
+use anyhow::{Context, Result, bail};
+use evr_trainer::train::{self, Stage, TrainOptions};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+/// Arguments of `evr train`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// 1: perception on passive or shortest paths; 3: fine-tuning on active paths.
+    #[arg(long, default_value_t = 1)]
+    pub stage: u8,
+    /// Which episodes: passive (frame 0 only), shortest, random or active.
+    #[arg(long, default_value = "shortest")]
+    pub paths: String,
+    /// Dataset directory (or, for stage 3, the rollout directory of the train split).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Directory with the val split (default: --data).
+    #[arg(long)]
+    pub val_data: Option<PathBuf>,
+    /// Model config (manifests/models/<name>.json).
+    #[arg(long, default_value = "manifests/models/ci.json")]
+    pub config: PathBuf,
+    /// Run directory to create.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Stage 3: the stage-1 run directory or checkpoint to start from.
+    #[arg(long)]
+    pub from: Option<PathBuf>,
+    /// Stage 1: torchvision-named ResNet weights (safetensors) for the backbone.
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Continue the run in this directory from its last checkpoint (all other options come
+    /// from its run.json).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// cpu, cuda or cuda:N.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    /// libtorch and decoding threads (0: libtorch's default).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Seed of initialisation and batch order (default: the dataset's profile seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Epochs (default: the config's for the stage).
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Train on the first N training instances only.
+    #[arg(long)]
+    pub train_instances: Option<usize>,
+    /// Validate on the first N val instances only.
+    #[arg(long)]
+    pub val_instances: Option<usize>,
+    /// Write the last checkpoint every N optimiser steps (and at each epoch end).
+    #[arg(long, default_value_t = 25)]
+    pub checkpoint_every: u64,
+    /// Stop with a checkpoint after N optimiser steps (resume later with --resume).
+    #[arg(long)]
+    pub stop_after: Option<u64>,
+}
+
+/// Runs the subcommand.
+pub fn run(a: Args) -> Result<()> {
+    let progress = std::io::stderr().is_terminal();
+    let report = if let Some(dir) = &a.resume {
+        train::resume(dir, progress)?
+    } else {
+        let stage = Stage::from_number(a.stage)
+            .with_context(|| format!("--stage {}: want 1 or 3 (stage 2 is the policy)", a.stage))?;
+        let Some(data) = a.data.clone() else {
+            bail!("--data DIR is required (or --resume RUN)");
+        };
+        let Some(out) = a.out.clone() else {
+            bail!("--out RUN is required (or --resume RUN)");
+        };
+        let seed = match a.seed {
+            Some(s) => s,
+            None => train::dataset_seed(&data)?,
+        };
+        let opts = TrainOptions {
+            stage,
+            paths: a.paths.clone(),
+            val_data: a.val_data.clone().unwrap_or_else(|| data.clone()),
+            data,
+            config: a.config.clone(),
+            out,
+            from: a.from.clone(),
+            weights: a.weights.clone(),
+            device: a.device.clone(),
+            threads: a.threads,
+            seed,
+            epochs: a.epochs,
+            train_instances: a.train_instances,
+            val_instances: a.val_instances,
+            checkpoint_every: a.checkpoint_every,
+            stop_after: a.stop_after,
+        };
+        train::train(&opts, progress)?
+    };
+    let curves = report.run_dir.join("curves.png");
+    evr_evaluator::figures::training_curves(&report.run_dir.join("metrics.jsonl"), &curves)?;
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}

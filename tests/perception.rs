@@ -1,0 +1,355 @@
+//! End-to-end perception tests on the fixture dataset (generated once per test binary): the
+//! loader's order and batches, named errors on broken shards, a tiny model overfitting a few
+//! real episodes, SIGKILL + `--resume` ending bit-identical to an uninterrupted run, and
+//! `evr predict` writing a predictions table that reads back.
+use evr_generator::categories::Category;
+use evr_generator::mask::Mask;
+use evr_generator::profile::Split;
+use evr_generator::shards::{PredictionRecord, read_file};
+use evr_trainer::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
+use evr_trainer::model::config::ModelConfig;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+const FIXTURE_MODEL: &str = "manifests/models/fixture.json";
+
+fn evr() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_evr"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn ok(args: &[&str]) -> String {
+    let o: Output = evr().args(args).output().expect("run evr");
+    assert!(
+        o.status.success(),
+        "evr {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn last_json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout.lines().last().expect("a JSON line")).expect("JSON")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("evr-pc-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn fixture() -> &'static Path {
+    static R: OnceLock<PathBuf> = OnceLock::new();
+    R.get_or_init(|| {
+        let d = tmp("data");
+        ok(&[
+            "generate",
+            "--profile",
+            "fixture",
+            "--out",
+            s(&d),
+            "--workers",
+            "2",
+        ]);
+        d
+    })
+}
+
+fn model_cfg() -> ModelConfig {
+    ModelConfig::load(Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE_MODEL)).unwrap()
+}
+
+fn loader(dir: &Path, split: Split, view: View, shuffle: bool, seed: u64, batch: usize) -> Loader {
+    let cfg = model_cfg();
+    let index = EpisodeIndex::open(dir, split, view).unwrap();
+    Loader::new(
+        index,
+        LoaderConfig {
+            batch,
+            shuffle,
+            drop_last: shuffle,
+            seed,
+            window_groups: 2,
+            prefetch: 2,
+            threads: 2,
+            input: cfg.input,
+            mask_size: cfg.mask.size,
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn loader_order_is_seeded_and_batches_are_the_episodes() {
+    let d = fixture();
+    let l = loader(d, Split::Train, View::of(Paths::Shortest), true, 7, 4);
+    let n = l.index().episodes.len();
+    assert_eq!(n, 8, "one shortest episode per fixture train instance");
+    let (e0, e1) = (l.order(0), l.order(1));
+    let mut sorted = e0.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "a permutation");
+    assert_ne!(e0, e1, "epochs differ");
+    let again = loader(d, Split::Train, View::of(Paths::Shortest), true, 7, 4);
+    assert_eq!(again.order(0), e0, "same seed, same order");
+    let other = loader(d, Split::Train, View::of(Paths::Shortest), true, 8, 4);
+    assert_ne!(other.order(0), e0, "another seed, another order");
+
+    // Batches: shapes, targets from the instances, the same bytes on a second pass.
+    let batches: Vec<_> = l.epoch(0, 0).map(Result::unwrap).collect();
+    assert_eq!(batches.len(), 2);
+    let b = &batches[0];
+    assert_eq!(b.frames.size(), [4, 11, 96, 120, 3]);
+    assert_eq!(b.targets.mask.size(), [4, 14, 14]);
+    for (i, m) in b.meta.iter().enumerate() {
+        assert_eq!(m.episode, e0[i]);
+        let inst = &l.index().instances[m.instance];
+        let class = b.targets.class.int64_value(&[i as i64]);
+        assert_eq!(Category::from_index(class as usize), Some(inst.category));
+        assert_eq!(b.amodal_masks[i].width, 120 + 2 * 12);
+    }
+    let second: Vec<_> = l.epoch(0, 0).map(Result::unwrap).collect();
+    assert!(second[0].frames.equal(&b.frames));
+    // A resumed epoch starts at its batch without reading the ones before.
+    let from1: Vec<_> = l.epoch(0, 1).map(Result::unwrap).collect();
+    assert_eq!(from1.len(), 1);
+    assert!(from1[0].frames.equal(&batches[1].frames));
+
+    // Passive: frame 0 only; Passive*: frame 0 repeated T+1 times.
+    let p = loader(d, Split::Val, View::of(Paths::Passive), false, 0, 8);
+    let pb = p.epoch(0, 0).next().unwrap().unwrap();
+    assert_eq!(pb.frames.size(), [8, 1, 96, 120, 3]);
+    let star = View {
+        paths: Paths::Shortest,
+        replicate_first: true,
+    };
+    let sb = loader(d, Split::Val, star, false, 0, 8)
+        .epoch(0, 0)
+        .next()
+        .unwrap()
+        .unwrap();
+    assert_eq!(sb.frames.size(), [8, 11, 96, 120, 3]);
+    assert!(sb.frames.select(1, 10).equal(&pb.frames.select(1, 0)));
+    let full = loader(d, Split::Val, View::of(Paths::Shortest), false, 0, 8);
+    let fb = full.epoch(0, 0).next().unwrap().unwrap();
+    assert!(fb.frames.select(1, 0).equal(&pb.frames.select(1, 0)));
+    assert!(!fb.frames.select(1, 10).equal(&fb.frames.select(1, 0)));
+    // Random paths exist only in the fixture's test split.
+    assert_eq!(
+        loader(d, Split::Test, View::of(Paths::Random), false, 0, 8)
+            .index()
+            .episodes
+            .len(),
+        8
+    );
+    let e = EpisodeIndex::open(d, Split::Train, View::of(Paths::Random)).unwrap_err();
+    assert!(e.to_string().contains("no random episodes"), "{e}");
+}
+
+#[test]
+fn broken_shards_fail_with_the_file_named() {
+    let d = tmp("broken");
+    std::fs::create_dir_all(&d).unwrap();
+    for e in std::fs::read_dir(fixture()).unwrap().flatten() {
+        if e.path().is_file() {
+            std::fs::copy(e.path(), d.join(e.file_name())).unwrap();
+        }
+    }
+    let name = "episodes-train-00000-00000.parquet";
+    let path = d.join(name);
+    let good = std::fs::read(&path).unwrap();
+
+    // Bytes in the middle of the file overwritten (inside the frames column, which holds
+    // nearly all of it): the batch that needs that row group fails, naming it.
+    let mut bad = good.clone();
+    let mid = bad.len() / 2;
+    for b in &mut bad[mid..mid + 512] {
+        *b ^= 0x5a;
+    }
+    std::fs::write(&path, &bad).unwrap();
+    let l = loader(&d, Split::Train, View::of(Paths::Shortest), false, 0, 16);
+    let err = l
+        .epoch(0, 0)
+        .find_map(|b| b.err())
+        .expect("the corrupt group fails")
+        .to_string();
+    assert!(err.contains(name) && err.contains("row group"), "{err}");
+
+    // A missing shard fails when the index is built.
+    std::fs::remove_file(&path).unwrap();
+    let err = EpisodeIndex::open(&d, Split::Train, View::of(Paths::Shortest))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains(name), "{err}");
+    std::fs::remove_dir_all(&d).ok();
+}
+
+fn train_args<'a>(data: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec![
+        "train",
+        "--stage",
+        "1",
+        "--paths",
+        "shortest",
+        "--data",
+        s(data),
+        "--config",
+        FIXTURE_MODEL,
+        "--out",
+        s(out),
+        "--threads",
+        "2",
+        "--seed",
+        "3",
+    ];
+    v.extend_from_slice(extra);
+    v
+}
+
+#[test]
+fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
+    let out = tmp("overfit");
+    let line = last_json(&ok(&train_args(
+        fixture(),
+        &out,
+        &[
+            "--train-instances",
+            "4",
+            "--val-instances",
+            "4",
+            "--epochs",
+            "60",
+        ],
+    )));
+    assert_eq!(line["finished"], true);
+    assert_eq!(line["steps"], 60);
+    let text = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
+    let losses: Vec<f64> = text
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|v| v["kind"] == "train")
+        .map(|v| v["loss"].as_f64().unwrap())
+        .collect();
+    assert_eq!(losses.len(), 60);
+    let first = losses[..3].iter().sum::<f64>() / 3.0;
+    let last = losses[losses.len() - 3..].iter().sum::<f64>() / 3.0;
+    assert!(
+        last * 10.0 <= first,
+        "loss {first:.3} → {last:.3}: not 10× lower"
+    );
+    assert!(out.join("curves.png").is_file());
+    assert!(out.join("checkpoints/best.safetensors").is_file());
+
+    // Its predictions on the training instances: every class right, masks on the canvas.
+    let pred = tmp("overfit-pred");
+    let line = last_json(&ok(&[
+        "predict",
+        "--model",
+        s(&out),
+        "--data",
+        s(fixture()),
+        "--split",
+        "train",
+        "--paths",
+        "shortest",
+        "--instances",
+        "4",
+        "--out",
+        s(&pred),
+    ]));
+    assert_eq!(line["episodes"], 4);
+    assert_eq!(line["rows"], 4 * 11);
+    assert_eq!(line["last_step"]["class_acc"], 1.0, "{line}");
+    assert!(
+        line["last_step"]["box_iou"].as_f64().unwrap() > 0.5,
+        "{line}"
+    );
+    let rows: Vec<PredictionRecord> =
+        read_file(&pred.join("predictions-train-shortest-00000.parquet")).unwrap();
+    assert_eq!(rows.len(), 44);
+    assert_eq!(rows.iter().map(|r| r.step).max(), Some(10));
+    for r in &rows {
+        let m = Mask::from_rle(&r.amodal_mask).unwrap();
+        assert_eq!((m.width, m.height), (144, 120));
+        let total: f32 = r.class_probs.iter().sum();
+        assert!((total - 1.0).abs() < 1e-4);
+    }
+    std::fs::remove_dir_all(&out).ok();
+    std::fs::remove_dir_all(&pred).ok();
+}
+
+#[test]
+fn sigkill_and_resume_end_bit_identical() {
+    let extra = [
+        "--train-instances",
+        "8",
+        "--val-instances",
+        "2",
+        "--epochs",
+        "3",
+        "--checkpoint-every",
+        "1",
+    ];
+    let reference = tmp("resume-ref");
+    ok(&train_args(fixture(), &reference, &extra));
+
+    let run = tmp("resume-killed");
+    let mut child = evr()
+        .args(train_args(fixture(), &run, &extra))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill once a few steps are in the log (mid-epoch-2 at the latest).
+    let t0 = Instant::now();
+    loop {
+        let steps = std::fs::read_to_string(run.join("metrics.jsonl"))
+            .map(|t| t.lines().filter(|l| l.contains("\"train\"")).count())
+            .unwrap_or(0);
+        if steps >= 3 || t0.elapsed() > Duration::from_secs(120) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "killed before it finished");
+    let line = last_json(&ok(&["train", "--resume", s(&run)]));
+    assert_eq!(line["finished"], true);
+    for f in [
+        "checkpoints/last.safetensors",
+        "checkpoints/best.safetensors",
+    ] {
+        let a = std::fs::read(reference.join(f)).unwrap();
+        let b = std::fs::read(run.join(f)).unwrap();
+        assert!(a == b, "{f} differs after kill + resume");
+    }
+    let lines = |d: &Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(d.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("step_seconds");
+                v
+            })
+            .collect()
+    };
+    assert_eq!(lines(&reference), lines(&run), "metrics.jsonl differs");
+    // A second start into the same directory is refused, not overwritten.
+    let o = evr()
+        .args(train_args(fixture(), &run, &extra))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    std::fs::remove_dir_all(&reference).ok();
+    std::fs::remove_dir_all(&run).ok();
+}

@@ -1,0 +1,161 @@
+//! `evr bench loader`: how fast the shard loader feeds the perception model, and what it costs
+//! a real training run (steps on preloaded batches against steps through the loader).
+use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
+use crate::model::TemporalMaskRcnn;
+use crate::model::config::ModelConfig;
+use crate::train::parse_device;
+use crate::train::sgd::Sgd;
+use crate::{Error, Result};
+use evr_generator::profile::Split;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+use tch::nn;
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoaderBenchOptions {
+    /// Dataset directory (train split, shortest paths).
+    pub data: PathBuf,
+    /// Model config (input size, batch of stage 1).
+    pub config: PathBuf,
+    /// Episodes per batch (default: the config's stage-1 batch).
+    pub batch: Option<usize>,
+    /// Decode and libtorch threads.
+    pub threads: usize,
+    /// Batches read in the loader-only pass.
+    pub batches: usize,
+    /// Training steps timed in each of the two training passes (after one warm-up step).
+    pub train_steps: usize,
+    /// `cpu` or `cuda`.
+    pub device: String,
+}
+
+/// The measurements (the JSON line of `evr bench loader`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoaderBench {
+    /// Episodes per batch.
+    pub batch: usize,
+    /// Frames per episode.
+    pub frames_per_sample: usize,
+    /// Frame size.
+    pub width: u32,
+    /// Frame size.
+    pub height: u32,
+    /// Threads.
+    pub threads: usize,
+    /// Loader-only pass: frames decoded (Parquet read, JPEG decode, RLE, collate) per second.
+    pub decoded_frames_per_second: f64,
+    /// Loader-only pass: episodes per second.
+    pub loader_samples_per_second: f64,
+    /// Training on preloaded batches: episodes per second.
+    pub train_samples_per_second: f64,
+    /// Training through the loader: episodes per second.
+    pub train_through_loader_samples_per_second: f64,
+    /// Seconds per step, preloaded.
+    pub step_seconds_preloaded: f64,
+    /// Seconds per step through the loader.
+    pub step_seconds_loader: f64,
+    /// (step through the loader) / (step preloaded) − 1.
+    pub overhead_fraction: f64,
+}
+
+/// Runs the three passes.
+pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
+    let cfg = ModelConfig::load(&o.config)?;
+    let device = parse_device(&o.device)?;
+    if o.threads > 0 {
+        tch::set_num_threads(o.threads as i32);
+    }
+    let batch = o.batch.unwrap_or(cfg.training.stage1.batch);
+    let make = || -> Result<Loader> {
+        let index = EpisodeIndex::open(&o.data, Split::Train, View::of(Paths::Shortest))?;
+        Loader::new(
+            index,
+            LoaderConfig {
+                batch,
+                shuffle: true,
+                drop_last: true,
+                seed: 1,
+                window_groups: 8,
+                prefetch: 2,
+                threads: o.threads,
+                input: cfg.input,
+                mask_size: cfg.mask.size,
+            },
+        )
+    };
+    let loader = make()?;
+    let per_epoch = loader.batches_per_epoch();
+    let need = o.batches.max(o.train_steps + 1);
+    if per_epoch < need {
+        return Err(Error::Data {
+            path: o.data.clone(),
+            message: format!(
+                "{per_epoch} batches of {batch} per epoch, the benchmark needs {need}"
+            ),
+        });
+    }
+    let s = loader.index().frames_per_sample();
+    let canvas = loader.index().canvas;
+
+    // 1. The loader alone.
+    let t = Instant::now();
+    let mut n = 0;
+    for b in loader.epoch(0, 0).take(o.batches) {
+        n += b?.len();
+    }
+    let loader_s = t.elapsed().as_secs_f64();
+
+    // 2. Training on preloaded batches (one warm-up step first).
+    let vs = nn::VarStore::new(device);
+    let model = TemporalMaskRcnn::new(&vs, &cfg)?;
+    let mut sgd = Sgd::new(&vs, &cfg.training.stage1);
+    let lr = cfg.training.stage1.lr * 0.1;
+    let step = |b: &crate::data::Batch, sgd: &mut Sgd| -> Result<()> {
+        let frames = b.input_frames(&cfg.input, device);
+        let out = model.forward_train(&frames, &b.b0, &b.targets, true)?;
+        sgd.zero_grad();
+        out.losses.total.backward();
+        sgd.step(lr);
+        Ok(())
+    };
+    let pre: Vec<_> = loader
+        .epoch(1, 0)
+        .take(o.train_steps + 1)
+        .collect::<Result<_>>()?;
+    step(&pre[0], &mut sgd)?;
+    let t = Instant::now();
+    for b in &pre[1..] {
+        step(b, &mut sgd)?;
+    }
+    let pre_s = t.elapsed().as_secs_f64() / o.train_steps.max(1) as f64;
+    drop(pre);
+
+    // 3. Training through the loader (its prefetch overlapping the steps).
+    let mut it = loader.epoch(2, 0);
+    if let Some(b) = it.next() {
+        step(&b?, &mut sgd)?;
+    }
+    let t = Instant::now();
+    for b in it.take(o.train_steps) {
+        step(&b?, &mut sgd)?;
+    }
+    let load_s = t.elapsed().as_secs_f64() / o.train_steps.max(1) as f64;
+
+    let b = batch as f64;
+    Ok(LoaderBench {
+        batch,
+        frames_per_sample: s,
+        width: canvas.width,
+        height: canvas.height,
+        threads: o.threads,
+        decoded_frames_per_second: (n * s) as f64 / loader_s,
+        loader_samples_per_second: n as f64 / loader_s,
+        train_samples_per_second: b / pre_s,
+        train_through_loader_samples_per_second: b / load_s,
+        step_seconds_preloaded: pre_s,
+        step_seconds_loader: load_s,
+        overhead_fraction: load_s / pre_s - 1.0,
+    })
+}

@@ -1,0 +1,494 @@
+//! The batcher: episodes of an [`EpisodeIndex`] in a seeded per-epoch order, decoded on a
+//! thread pool a few batches ahead of the trainer.
+//!
+//! Order: with `shuffle`, the row groups of all files are permuted from `(seed, epoch)`, taken
+//! `window_groups` at a time, and the episodes of each window are shuffled together (a block
+//! shuffle: every row group is read once per epoch, and an episode can land anywhere within
+//! its window). Without it, episodes come in file order. Either way the order is a pure
+//! function of the seed and the epoch, so a resumed run sees the batches it would have seen.
+use super::{EpisodeIndex, Paths};
+use crate::model::Targets;
+use crate::model::config::InputConfig;
+use crate::model::heads::crop_mask_targets;
+use crate::{Error, Result};
+use evr_generator::bbox::PixelBox;
+use evr_generator::mask::Mask;
+use evr_generator::rng::Rng;
+use evr_generator::shards::codec::decode_rgb_into;
+use evr_generator::shards::{EpisodeRecord, PathKind, ShardReader};
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
+use tch::{Device, Kind, Tensor};
+
+/// How batches are formed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoaderConfig {
+    /// Episodes per batch.
+    pub batch: usize,
+    /// Seeded block shuffle per epoch (training); false keeps file order (evaluation).
+    pub shuffle: bool,
+    /// Drop a last, smaller batch (training, so BatchNorm never sees a tiny batch).
+    pub drop_last: bool,
+    /// Seed of the order.
+    pub seed: u64,
+    /// Row groups whose episodes are shuffled together.
+    pub window_groups: usize,
+    /// Batches decoded ahead of the consumer.
+    pub prefetch: usize,
+    /// Decode threads.
+    pub threads: usize,
+    /// Model input size (boxes are scaled to it).
+    pub input: InputConfig,
+    /// Side of the mask targets.
+    pub mask_size: i64,
+}
+
+/// Which episode a batch row is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SampleMeta {
+    /// Index into the index's `episodes`.
+    pub episode: usize,
+    /// Index into the index's `instances`.
+    pub instance: usize,
+    /// Stored path kind.
+    pub path_kind: PathKind,
+    /// k among paths of that kind.
+    pub path_index: u32,
+}
+
+/// One batch of B episodes.
+#[derive(Debug)]
+pub struct Batch {
+    /// Frames [B,S,H,W,3] u8 at the shards' image size (S = 1 passive, else T + 1);
+    /// [`Batch::input_frames`] makes the model's float input of them.
+    pub frames: Tensor,
+    /// b_0 [B,4] float in model-input pixels.
+    pub b0: Tensor,
+    /// Class, amodal box (model-input pixels) and cropped amodal-mask targets.
+    pub targets: Targets,
+    /// b_0 per row, image pixels.
+    pub b0_image: Vec<PixelBox>,
+    /// Frame 0's amodal box per row, image pixels (ground truth of the metrics).
+    pub amodal_boxes: Vec<PixelBox>,
+    /// Frame 0's amodal mask per row, on the canvas (ground truth of the metrics).
+    pub amodal_masks: Vec<Mask>,
+    /// Frame 0's visible mask per row, on the image (for the occluded-region metric).
+    pub visible_masks: Vec<Mask>,
+    /// Which episode each row is.
+    pub meta: Vec<SampleMeta>,
+}
+
+impl Batch {
+    /// Rows in the batch.
+    pub fn len(&self) -> usize {
+        self.meta.len()
+    }
+
+    /// Whether the batch has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.meta.is_empty()
+    }
+
+    /// The model's input: [B,S,3,h,w] float in [0,1] on `device`, bilinearly resized when the
+    /// model's input size differs from the shards' images (converted after the transfer, so
+    /// only u8 crosses to a GPU).
+    pub fn input_frames(&self, input: &InputConfig, device: Device) -> Tensor {
+        let s = self.frames.size();
+        let (b, steps, h, w) = (s[0], s[1], s[2], s[3]);
+        let x = self
+            .frames
+            .to_device(device)
+            .permute([0, 1, 4, 2, 3])
+            .to_kind(Kind::Float)
+            / 255.0;
+        if (h, w) == (input.height, input.width) {
+            return x.contiguous();
+        }
+        x.reshape([b * steps, 3, h, w])
+            .upsample_bilinear2d([input.height, input.width], false, None, None)
+            .view([b, steps, 3, input.height, input.width])
+    }
+}
+
+/// The batcher over one index.
+#[derive(Debug, Clone)]
+pub struct Loader {
+    index: Arc<EpisodeIndex>,
+    cfg: LoaderConfig,
+    pool: Arc<rayon::ThreadPool>,
+}
+
+impl Loader {
+    /// A loader of `index`; fails on a zero batch or a pool that cannot start.
+    pub fn new(index: EpisodeIndex, cfg: LoaderConfig) -> Result<Loader> {
+        if cfg.batch == 0 || cfg.window_groups == 0 {
+            return Err(Error::Loader(format!(
+                "batch {} and window_groups {} must be positive",
+                cfg.batch, cfg.window_groups
+            )));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(cfg.threads.max(1))
+            .thread_name(|i| format!("evr-decode-{i}"))
+            .build()
+            .map_err(|e| Error::Loader(format!("thread pool: {e}")))?;
+        Ok(Loader {
+            index: Arc::new(index),
+            cfg,
+            pool: Arc::new(pool),
+        })
+    }
+
+    /// The index read.
+    pub fn index(&self) -> &EpisodeIndex {
+        &self.index
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LoaderConfig {
+        &self.cfg
+    }
+
+    /// Episodes (indices into the index's `episodes`) of `epoch`, in the order served.
+    pub fn order(&self, epoch: u64) -> Vec<usize> {
+        let n = self.index.episodes.len();
+        if !self.cfg.shuffle {
+            return (0..n).collect();
+        }
+        let mut groups: Vec<((usize, usize), Vec<usize>)> = Vec::new();
+        for (i, e) in self.index.episodes.iter().enumerate() {
+            match groups.last_mut() {
+                Some((k, v)) if *k == (e.file, e.group) => v.push(i),
+                _ => groups.push(((e.file, e.group), vec![i])),
+            }
+        }
+        let mut rng = Rng::derived(self.cfg.seed, "loader-order", epoch);
+        rng.shuffle(&mut groups);
+        let mut out = Vec::with_capacity(n);
+        for window in groups.chunks(self.cfg.window_groups) {
+            let start = out.len();
+            for (_, v) in window {
+                out.extend_from_slice(v);
+            }
+            rng.shuffle(&mut out[start..]);
+        }
+        out
+    }
+
+    /// Batches of `epoch` as lists of episode indices.
+    pub fn plan(&self, epoch: u64) -> Vec<Vec<usize>> {
+        let b = self.cfg.batch;
+        self.order(epoch)
+            .chunks(b)
+            .filter(|c| !self.cfg.drop_last || c.len() == b)
+            .map(<[usize]>::to_vec)
+            .collect()
+    }
+
+    /// Batches in one epoch.
+    pub fn batches_per_epoch(&self) -> usize {
+        let n = self.index.episodes.len();
+        if self.cfg.drop_last {
+            n / self.cfg.batch
+        } else {
+            n.div_ceil(self.cfg.batch)
+        }
+    }
+
+    /// The batches of `epoch` from batch `start` on (a resumed epoch skips what it has done
+    /// without reading it), decoded on the loader's pool `prefetch` batches ahead.
+    pub fn epoch(&self, epoch: u64, start: usize) -> Batches {
+        let plan: Vec<Vec<usize>> = self.plan(epoch).into_iter().skip(start).collect();
+        let len = plan.len();
+        let (tx, rx) = sync_channel(self.cfg.prefetch.max(1));
+        let me = self.clone();
+        let worker = std::thread::Builder::new()
+            .name("evr-loader".into())
+            .spawn(move || me.produce(plan, tx));
+        match worker {
+            Ok(w) => Batches {
+                rx: Some(rx),
+                worker: Some(w),
+                len,
+                served: 0,
+                spawn_error: None,
+            },
+            Err(e) => Batches {
+                rx: None,
+                worker: None,
+                len,
+                served: 0,
+                spawn_error: Some(e.to_string()),
+            },
+        }
+    }
+
+    /// Builds the batches of `plan` and sends them; stops when the receiver hangs up.
+    fn produce(&self, plan: Vec<Vec<usize>>, tx: SyncSender<Result<Batch>>) {
+        let idx = &self.index;
+        let mut uses: HashMap<(usize, usize), usize> = HashMap::new();
+        for i in plan.iter().flatten() {
+            let e = &idx.episodes[*i];
+            *uses.entry((e.file, e.group)).or_default() += 1;
+        }
+        let readers = self.pool.install(|| {
+            idx.files
+                .par_iter()
+                .map(|p| ShardReader::<EpisodeRecord>::open(p).map_err(Error::from))
+                .collect::<Result<Vec<_>>>()
+        });
+        let readers = match readers {
+            Ok(r) => r,
+            Err(e) => {
+                let _ = tx.send(Err(e));
+                return;
+            }
+        };
+        let mut cache: HashMap<(usize, usize), Vec<Option<EpisodeRecord>>> = HashMap::new();
+        for chunk in plan {
+            let batch = self.next_batch(&chunk, &readers, &mut cache, &mut uses);
+            let failed = batch.is_err();
+            if tx.send(batch).is_err() || failed {
+                return;
+            }
+        }
+    }
+
+    /// Reads the row groups `chunk` needs (in parallel), takes its records out of the cache
+    /// and decodes them into a batch.
+    fn next_batch(
+        &self,
+        chunk: &[usize],
+        readers: &[ShardReader<EpisodeRecord>],
+        cache: &mut HashMap<(usize, usize), Vec<Option<EpisodeRecord>>>,
+        uses: &mut HashMap<(usize, usize), usize>,
+    ) -> Result<Batch> {
+        let idx = &self.index;
+        let mut missing: Vec<(usize, usize)> = chunk
+            .iter()
+            .map(|&i| (idx.episodes[i].file, idx.episodes[i].group))
+            .filter(|k| !cache.contains_key(k))
+            .collect();
+        missing.sort_unstable();
+        missing.dedup();
+        let read = self.pool.install(|| {
+            missing
+                .par_iter()
+                .map(|&(f, g)| readers[f].read_group(g).map_err(Error::from))
+                .collect::<Result<Vec<_>>>()
+        })?;
+        for (k, rows) in missing.into_iter().zip(read) {
+            cache.insert(k, rows.into_iter().map(Some).collect());
+        }
+        let mut records = Vec::with_capacity(chunk.len());
+        for &i in chunk {
+            let e = idx.episodes[i];
+            let k = (e.file, e.group);
+            let rec = cache
+                .get_mut(&k)
+                .and_then(|rows| rows.get_mut(e.row))
+                .and_then(Option::take)
+                .ok_or_else(|| Error::Data {
+                    path: idx.files[e.file].clone(),
+                    message: format!("row group {} has no row {}", e.group, e.row),
+                })?;
+            let left = uses.entry(k).or_default();
+            *left = left.saturating_sub(1);
+            if *left == 0 {
+                cache.remove(&k);
+            }
+            records.push((i, rec));
+        }
+        self.collate(&records)
+    }
+
+    /// Decodes frames and masks of `records` on the pool and stacks them into a batch.
+    fn collate(&self, records: &[(usize, EpisodeRecord)]) -> Result<Batch> {
+        let idx = &self.index;
+        let c = idx.canvas;
+        let (w, h) = (c.width as usize, c.height as usize);
+        let frame_len = w * h * 3;
+        let s = idx.frames_per_sample();
+        let replicate = idx.view.replicate_first || idx.view.paths == Paths::Passive;
+        let mut pixels = vec![0u8; records.len() * s * frame_len];
+        struct Decoded {
+            amodal: Mask,
+            visible: Mask,
+        }
+        let decoded: Vec<Decoded> = self.pool.install(|| {
+            pixels
+                .par_chunks_mut(s * frame_len)
+                .zip(records.par_iter())
+                .map(|(out, (i, rec))| {
+                    let e = idx.episodes[*i];
+                    let path = &idx.files[e.file];
+                    let at = |m: String| Error::Data {
+                        path: path.clone(),
+                        message: format!("row group {} row {}: {m}", e.group, e.row),
+                    };
+                    if rec.frames.len() != idx.steps + 1 || rec.amodal_mask.is_empty() {
+                        return Err(at(format!(
+                            "{} frames and {} amodal masks, want {}",
+                            rec.frames.len(),
+                            rec.amodal_mask.len(),
+                            idx.steps + 1
+                        )));
+                    }
+                    let decode_n = if replicate { 1 } else { s };
+                    for (t, dst) in out.chunks_mut(frame_len).take(decode_n).enumerate() {
+                        decode_rgb_into(&rec.frames[t].bytes, c.width, c.height, dst)
+                            .map_err(|err| at(format!("frame {t}: {err}")))?;
+                    }
+                    if replicate && s > 1 {
+                        let (first, rest) = out.split_at_mut(frame_len);
+                        for dst in rest.chunks_mut(frame_len) {
+                            dst.copy_from_slice(first);
+                        }
+                    }
+                    let amodal = Mask::from_rle(&rec.amodal_mask[0])
+                        .map_err(|err| at(format!("amodal_mask[0]: {err}")))?;
+                    let visible = Mask::from_rle(&rec.visible_mask[0])
+                        .map_err(|err| at(format!("visible_mask[0]: {err}")))?;
+                    if (amodal.width, amodal.height) != (c.canvas_width(), c.canvas_height()) {
+                        return Err(at(format!(
+                            "amodal_mask[0] is {}x{}, the canvas {}x{}",
+                            amodal.width,
+                            amodal.height,
+                            c.canvas_width(),
+                            c.canvas_height()
+                        )));
+                    }
+                    Ok(Decoded { amodal, visible })
+                })
+                .collect::<Result<Vec<_>>>()
+        })?;
+
+        let b = records.len() as i64;
+        let frames = Tensor::from_slice(&pixels).view([b, s as i64, h as i64, w as i64, 3]);
+        let (sx, sy) = (
+            self.cfg.input.width as f32 / c.width as f32,
+            self.cfg.input.height as f32 / c.height as f32,
+        );
+        let scaled = |bx: &PixelBox| [bx.x0 * sx, bx.y0 * sy, bx.x1 * sx, bx.y1 * sy];
+        let boxes = |f: &dyn Fn(&EpisodeRecord) -> PixelBox, scale: bool| -> Tensor {
+            let v: Vec<f32> = records
+                .iter()
+                .flat_map(|(_, r)| {
+                    let bx = f(r);
+                    if scale { scaled(&bx) } else { bx.to_array() }
+                })
+                .collect();
+            Tensor::from_slice(&v).view([b, 4])
+        };
+        let b0 = boxes(&|r| r.visible_box[0], true);
+        let amodal_input = boxes(&|r| r.amodal_box[0], true);
+        let amodal_image = boxes(&|r| r.amodal_box[0], false);
+        let (hc, wc) = (c.canvas_height() as i64, c.canvas_width() as i64);
+        let mut canvas_px = Vec::with_capacity((b * hc * wc) as usize);
+        for d in &decoded {
+            canvas_px.extend_from_slice(&d.amodal.data);
+        }
+        let masks = Tensor::from_slice(&canvas_px).view([b, hc, wc]);
+        let mask = crop_mask_targets(&masks, &amodal_image, &c, self.cfg.mask_size)?;
+        let class: Vec<i64> = records
+            .iter()
+            .map(|(i, _)| {
+                let e = &idx.episodes[*i];
+                idx.instances[e.instance].category.index() as i64
+            })
+            .collect();
+        let meta = records
+            .iter()
+            .map(|(i, _)| {
+                let e = &idx.episodes[*i];
+                SampleMeta {
+                    episode: *i,
+                    instance: e.instance,
+                    path_kind: e.path_kind,
+                    path_index: e.path_index,
+                }
+            })
+            .collect();
+        let (amodal_masks, visible_masks) =
+            decoded.into_iter().map(|d| (d.amodal, d.visible)).unzip();
+        Ok(Batch {
+            frames,
+            b0,
+            targets: Targets {
+                class: Tensor::from_slice(&class),
+                amodal_box: amodal_input,
+                mask,
+            },
+            b0_image: records.iter().map(|(_, r)| r.visible_box[0]).collect(),
+            amodal_boxes: records.iter().map(|(_, r)| r.amodal_box[0]).collect(),
+            amodal_masks,
+            visible_masks,
+            meta,
+        })
+    }
+}
+
+/// The batches of one epoch, produced by a background thread; dropping it stops the thread.
+#[derive(Debug)]
+pub struct Batches {
+    rx: Option<Receiver<Result<Batch>>>,
+    worker: Option<JoinHandle<()>>,
+    len: usize,
+    served: usize,
+    spawn_error: Option<String>,
+}
+
+impl Batches {
+    /// Batches this epoch will yield.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the epoch yields nothing.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+impl Iterator for Batches {
+    type Item = Result<Batch>;
+    fn next(&mut self) -> Option<Result<Batch>> {
+        if let Some(e) = self.spawn_error.take() {
+            self.served = self.len;
+            return Some(Err(Error::Loader(format!("thread: {e}"))));
+        }
+        if self.served >= self.len {
+            return None;
+        }
+        let got = self.rx.as_ref()?.recv();
+        match got {
+            Ok(b) => {
+                self.served += 1;
+                if b.is_err() {
+                    self.served = self.len;
+                }
+                Some(b)
+            }
+            // The producer ended before the plan was done: it panicked.
+            Err(_) => {
+                self.served = self.len;
+                Some(Err(Error::Loader(
+                    "the decode thread stopped early (it panicked)".into(),
+                )))
+            }
+        }
+    }
+}
+
+impl Drop for Batches {
+    fn drop(&mut self) {
+        // Hang up first, so a producer blocked on a full channel sees the error and returns.
+        self.rx.take();
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+    }
+}

@@ -1,0 +1,238 @@
+//! `evr predict`: a trained perception model over every episode of a split, one row per
+//! (episode, step) in the `predictions` table (`docs/dataset-format.md`), plus
+//! `predictions.json` naming the model (checkpoint sha256), the data and the view.
+use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
+use crate::model::TemporalMaskRcnn;
+use crate::model::config::ModelConfig;
+use crate::train::validate::{ValMetrics, binary_masks, pixel_boxes};
+use crate::train::{checkpoint, checkpoint_path, parse_device, run_dir_of};
+use crate::{Error, Result};
+use evr_generator::profile::Split;
+use evr_generator::shards::manifest::hex;
+use evr_generator::shards::{FileEntry, PredictionRecord, ShardWriter, WriterOptions};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tch::{Device, Kind, nn};
+
+/// What to predict.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredictOptions {
+    /// A checkpoint file or a run directory (its best checkpoint).
+    pub model: PathBuf,
+    /// Dataset or rollout directory.
+    pub data: PathBuf,
+    /// Split to predict.
+    pub split: Split,
+    /// Episodes to read.
+    pub paths: Paths,
+    /// Frame 0 repeated T + 1 times (PP*).
+    pub replicate_first: bool,
+    /// Output directory.
+    pub out: PathBuf,
+    /// `cpu` or `cuda`.
+    pub device: String,
+    /// Threads (libtorch and decoding).
+    pub threads: usize,
+    /// Episodes per batch.
+    pub batch: usize,
+    /// Only the first N instances of the split.
+    pub instances: Option<usize>,
+}
+
+/// `predictions.json` and the JSON line of `evr predict`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PredictReport {
+    /// Output directory.
+    pub out: PathBuf,
+    /// The checkpoint used.
+    pub checkpoint: PathBuf,
+    /// Its sha256.
+    pub checkpoint_sha256: String,
+    /// Data directory.
+    pub data: PathBuf,
+    /// Split.
+    pub split: String,
+    /// Paths read.
+    pub paths: String,
+    /// PP* view.
+    pub replicated: bool,
+    /// Episodes predicted.
+    pub episodes: usize,
+    /// Rows written (episodes × steps).
+    pub rows: u64,
+    /// Files written.
+    pub files: Vec<FileEntry>,
+    /// Metrics at the last step (a quick look; the evaluator computes the real tables).
+    pub last_step: ValMetrics,
+    /// Seconds.
+    pub seconds: f64,
+}
+
+/// sha256 of a file, hex.
+pub fn sha256_file(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| Error::Data {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
+    Ok(hex(&Sha256::digest(&bytes)))
+}
+
+/// The model config of a checkpoint: `config.json` of its run directory.
+pub fn config_of(ckpt: &Path) -> Result<ModelConfig> {
+    let cfg = run_dir_of(ckpt)
+        .map(|d| d.join("config.json"))
+        .filter(|p| p.is_file())
+        .ok_or_else(|| Error::Data {
+            path: ckpt.into(),
+            message: "no config.json in the run directory of this checkpoint".into(),
+        })?;
+    ModelConfig::load(cfg)
+}
+
+/// Loads a trained model for inference.
+pub fn load_model(
+    model: &Path,
+    device: Device,
+) -> Result<(nn::VarStore, TemporalMaskRcnn, PathBuf)> {
+    let ckpt = checkpoint_path(model);
+    let cfg = config_of(&ckpt)?;
+    let vs = nn::VarStore::new(device);
+    let net = TemporalMaskRcnn::new(&vs, &cfg)?;
+    checkpoint::load(&ckpt, &vs, None)?;
+    Ok((vs, net, ckpt))
+}
+
+/// The file-name stem of a view's predictions: `predictions-test-shortest[-replicated]`.
+pub fn stem(split: Split, paths: Paths, replicated: bool) -> String {
+    format!(
+        "predictions-{}-{}{}",
+        split.name(),
+        paths.name(),
+        if replicated { "-replicated" } else { "" }
+    )
+}
+
+/// Predicts every episode of the view and writes the table.
+pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
+    let started = Instant::now();
+    let device = parse_device(&opts.device)?;
+    if opts.threads > 0 {
+        tch::set_num_threads(opts.threads as i32);
+    }
+    let (_vs, model, ckpt) = load_model(&opts.model, device)?;
+    let cfg = model.config().clone();
+    let view = View {
+        paths: opts.paths,
+        replicate_first: opts.replicate_first,
+    };
+    let mut index = EpisodeIndex::open(&opts.data, opts.split, view)?;
+    if let Some(n) = opts.instances {
+        index.truncate_instances(n);
+    }
+    let episodes = index.episodes.len();
+    let loader = Loader::new(
+        index,
+        LoaderConfig {
+            batch: opts.batch.max(1),
+            shuffle: false,
+            drop_last: false,
+            seed: 0,
+            window_groups: 8,
+            prefetch: 2,
+            threads: opts.threads,
+            input: cfg.input,
+            mask_size: cfg.mask.size,
+        },
+    )?;
+    let canvas = loader.index().canvas;
+    let mut writer = ShardWriter::<PredictionRecord>::with_stem(
+        &opts.out,
+        opts.split,
+        &stem(opts.split, opts.paths, opts.replicate_first),
+        WriterOptions {
+            rows_per_group: 4096,
+            max_file_bytes: 1 << 40,
+        },
+    )?;
+    let mut sums = (0usize, 0f64, 0f64, 0f64);
+    let _guard = tch::no_grad_guard();
+    for batch in loader.epoch(0, 0) {
+        let batch = batch?;
+        let frames = batch.input_frames(&cfg.input, device);
+        let preds = model.predict_sequence(&frames, &batch.b0)?;
+        let gt = Vec::<i64>::try_from(&batch.targets.class)?;
+        let last = preds.len().saturating_sub(1);
+        for (t, p) in preds.iter().enumerate() {
+            let on = p.on_canvas(&cfg.input, &canvas)?;
+            let probs = Vec::<f32>::try_from(
+                p.class_probs
+                    .to_kind(Kind::Float)
+                    .to_device(Device::Cpu)
+                    .reshape([-1]),
+            )?;
+            let boxes = pixel_boxes(&on.amodal_box)?;
+            let masks = binary_masks(&on.mask_probs)?;
+            let k = crate::model::CLASSES as usize;
+            for (i, meta) in batch.meta.iter().enumerate() {
+                let class_probs = probs[i * k..(i + 1) * k].to_vec();
+                if t == last {
+                    let best = (0..k)
+                        .max_by(|&a, &b| class_probs[a].total_cmp(&class_probs[b]))
+                        .unwrap_or(0);
+                    sums.0 += 1;
+                    sums.1 += f64::from(u8::from(best as i64 == gt[i]));
+                    sums.2 += f64::from(boxes[i].iou(&batch.amodal_boxes[i]));
+                    sums.3 += f64::from(masks[i].iou(&batch.amodal_masks[i]));
+                }
+                writer.append(PredictionRecord {
+                    instance_id: loader.index().instances[meta.instance].instance_id.clone(),
+                    split: opts.split,
+                    path_kind: meta.path_kind,
+                    path_index: meta.path_index,
+                    replicated: opts.replicate_first,
+                    step: t as u32,
+                    class_probs,
+                    amodal_box: boxes[i],
+                    amodal_mask: masks[i].to_rle()?,
+                })?;
+            }
+        }
+    }
+    let files = writer.finish()?;
+    let n = sums.0.max(1) as f64;
+    let report = PredictReport {
+        out: opts.out.clone(),
+        checkpoint_sha256: sha256_file(&ckpt)?,
+        checkpoint: ckpt,
+        data: opts.data.clone(),
+        split: opts.split.name().into(),
+        paths: opts.paths.name().into(),
+        replicated: opts.replicate_first,
+        episodes,
+        rows: files.iter().map(|f| f.rows).sum(),
+        files,
+        last_step: ValMetrics {
+            episodes: sums.0,
+            class_acc: sums.1 / n,
+            box_iou: sums.2 / n,
+            mask_iou: sums.3 / n,
+        },
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    let name = format!(
+        "{}.json",
+        stem(opts.split, opts.paths, opts.replicate_first)
+    );
+    let text = serde_json::to_string_pretty(&report).map_err(|e| Error::Shape(e.to_string()))?;
+    let path = opts.out.join(name);
+    let tmp = opts.out.join(".predictions.json.tmp");
+    std::fs::write(&tmp, text + "\n")
+        .and_then(|_| std::fs::rename(&tmp, &path))
+        .map_err(|e| Error::Data {
+            path,
+            message: e.to_string(),
+        })?;
+    Ok(report)
+}

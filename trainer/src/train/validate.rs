@@ -1,0 +1,153 @@
+//! Validation during training: Clss-Acc, ABox-IoU and AMask-IoU at the last step, over a
+//! loader in file order, with the shared box and mask IoUs of the generator library. The copy
+//! baselines (most frequent class, b_0 as the amodal box, b_0 filled as the amodal mask) are
+//! scored on the same episodes, so a model's numbers always come with the bar to clear.
+use crate::Result;
+use crate::data::{Batch, Loader};
+use crate::model::TemporalMaskRcnn;
+use evr_generator::bbox::PixelBox;
+use evr_generator::mask::Mask;
+use serde::Serialize;
+use tch::{Device, Kind, Tensor};
+
+/// Mean metrics over validation episodes (fractions in [0, 1]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ValMetrics {
+    /// Episodes scored.
+    pub episodes: usize,
+    /// Clss-Acc.
+    pub class_acc: f64,
+    /// ABox-IoU.
+    pub box_iou: f64,
+    /// AMask-IoU (probabilities ≥ 0.5, on the canvas).
+    pub mask_iou: f64,
+}
+
+impl ValMetrics {
+    /// The model-selection score: the mean of the three metrics.
+    pub fn score(&self) -> f64 {
+        (self.class_acc + self.box_iou + self.mask_iou) / 3.0
+    }
+}
+
+#[derive(Default)]
+struct Sums {
+    n: usize,
+    acc: f64,
+    boxes: f64,
+    masks: f64,
+}
+
+impl Sums {
+    fn add(&mut self, correct: bool, b: f32, m: f32) {
+        self.n += 1;
+        self.acc += f64::from(u8::from(correct));
+        self.boxes += f64::from(b);
+        self.masks += f64::from(m);
+    }
+    fn mean(&self) -> ValMetrics {
+        let n = self.n.max(1) as f64;
+        ValMetrics {
+            episodes: self.n,
+            class_acc: self.acc / n,
+            box_iou: self.boxes / n,
+            mask_iou: self.masks / n,
+        }
+    }
+}
+
+/// Canvas mask probabilities [B,Hc,Wc] → binary masks (threshold 0.5).
+pub fn binary_masks(probs: &Tensor) -> Result<Vec<Mask>> {
+    let s = probs.size();
+    let (h, w) = (s[1] as u32, s[2] as u32);
+    let bits = probs
+        .ge(0.5)
+        .to_kind(Kind::Uint8)
+        .to_device(Device::Cpu)
+        .contiguous();
+    let data = Vec::<u8>::try_from(bits.reshape([-1]))?;
+    Ok(data
+        .chunks(h as usize * w as usize)
+        .map(|d| Mask {
+            width: w,
+            height: h,
+            data: d.to_vec(),
+        })
+        .collect())
+}
+
+/// [B,4] float boxes → pixel boxes.
+pub fn pixel_boxes(t: &Tensor) -> Result<Vec<PixelBox>> {
+    let v = Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).reshape([-1]))?;
+    Ok(v.chunks(4)
+        .map(|c| PixelBox::new(c[0], c[1], c[2], c[3]))
+        .collect())
+}
+
+/// The model's prediction after the batch's last frame, per row: (class, amodal box in image
+/// pixels, amodal mask on the canvas).
+pub fn predict_last(
+    model: &TemporalMaskRcnn,
+    batch: &Batch,
+    loader: &Loader,
+    device: Device,
+) -> Result<Vec<(usize, PixelBox, Mask)>> {
+    let _guard = tch::no_grad_guard();
+    let input = model.config().input;
+    let frames = batch.input_frames(&input, device);
+    let preds = model.predict_sequence(&frames, &batch.b0)?;
+    let Some(last) = preds.last() else {
+        return Ok(Vec::new());
+    };
+    let canvas = loader.index().canvas;
+    let on = last.on_canvas(&input, &canvas)?;
+    let classes = Vec::<i64>::try_from(last.class_probs.argmax(-1, false).to_device(Device::Cpu))?;
+    let boxes = pixel_boxes(&on.amodal_box)?;
+    let masks = binary_masks(&on.mask_probs)?;
+    Ok(classes
+        .into_iter()
+        .zip(boxes)
+        .zip(masks)
+        .map(|((c, b), m)| (c as usize, b, m))
+        .collect())
+}
+
+/// Scores `model` on every episode of `loader` at the last step.
+pub fn validate(model: &TemporalMaskRcnn, loader: &Loader, device: Device) -> Result<ValMetrics> {
+    let mut sums = Sums::default();
+    for batch in loader.epoch(0, 0) {
+        let batch = batch?;
+        let gt_class = Vec::<i64>::try_from(&batch.targets.class)?;
+        for (i, (c, b, m)) in predict_last(model, &batch, loader, device)?
+            .into_iter()
+            .enumerate()
+        {
+            sums.add(
+                c as i64 == gt_class[i],
+                b.iou(&batch.amodal_boxes[i]),
+                m.iou(&batch.amodal_masks[i]),
+            );
+        }
+    }
+    Ok(sums.mean())
+}
+
+/// The copy baselines on `loader`'s episodes: class `majority`, amodal box = b_0, amodal
+/// mask = b_0 filled on the canvas.
+pub fn copy_baselines(loader: &Loader, majority: usize) -> Result<ValMetrics> {
+    let canvas = loader.index().canvas;
+    let mut sums = Sums::default();
+    for batch in loader.epoch(0, 0) {
+        let batch = batch?;
+        let gt_class = Vec::<i64>::try_from(&batch.targets.class)?;
+        for (i, gt) in gt_class.iter().enumerate() {
+            let b0 = batch.b0_image[i];
+            sums.add(
+                majority as i64 == *gt,
+                b0.iou(&batch.amodal_boxes[i]),
+                canvas.filled_box(&b0).iou(&batch.amodal_masks[i]),
+            );
+        }
+    }
+    Ok(sums.mean())
+}
