@@ -113,7 +113,7 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     let mut sgd = Sgd::new(&vs, &cfg.training.stage1);
     let lr = cfg.training.stage1.lr * 0.1;
     let step = |b: &crate::data::Batch, sgd: &mut Sgd| -> Result<()> {
-        let frames = b.input_frames(&cfg.input, device);
+        let frames = b.input_frames(&cfg.input, device)?;
         let out = model.forward_train(&frames, &b.b0, &b.targets, true)?;
         sgd.zero_grad();
         out.losses.total.backward();

@@ -160,7 +160,7 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     let _guard = tch::no_grad_guard();
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
-        let frames = batch.input_frames(&cfg.input, device);
+        let frames = batch.input_frames(&cfg.input, device)?;
         let preds = model.predict_sequence(&frames, &batch.b0)?;
         let gt = Vec::<i64>::try_from(&batch.targets.class)?;
         let last = preds.len().saturating_sub(1);

@@ -6,7 +6,7 @@
 //! dependency on a malformed file becomes [`Error::Shard`]).
 use super::schema::{EVR_METADATA_KEY, EpisodeKey, EpisodeRecord, SCHEMA_VERSION, Table};
 use crate::error::{Error, Result};
-use arrow::record_batch::RecordBatch;
+use arrow_array::RecordBatch;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{
     ArrowReaderMetadata, ArrowReaderOptions, ParquetRecordBatchReaderBuilder,

@@ -11,12 +11,12 @@ use crate::categories::Category;
 use crate::error::{Error, Result};
 use crate::pose::Pose;
 use crate::profile::Split;
-use arrow::array::{
+use arrow_array::{
     Array, ArrayRef, BinaryArray, BooleanArray, FixedSizeListArray, Float32Array, Int32Array,
     ListArray, RecordBatch, StringArray, StructArray, UInt8Array, UInt32Array,
 };
-use arrow::buffer::OffsetBuffer;
-use arrow::datatypes::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
+use arrow_buffer::OffsetBuffer;
+use arrow_schema::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
 use std::ops::Range;
 use std::sync::{Arc, OnceLock};
 
@@ -611,7 +611,7 @@ impl Table for EpisodeRecord {
 // ---------------------------------------------------------------------------------------------
 // Building arrays
 
-fn arrow_err(e: arrow::error::ArrowError) -> Error {
+fn arrow_err(e: arrow_schema::ArrowError) -> Error {
     Error::invalid("record batch", e.to_string())
 }
 
@@ -773,8 +773,8 @@ fn s_at(a: &StringArray, i: usize) -> std::result::Result<&str, DecodeError> {
     Ok(a.value(i))
 }
 
-fn p_at<T: arrow::datatypes::ArrowPrimitiveType>(
-    a: &arrow::array::PrimitiveArray<T>,
+fn p_at<T: arrow_array::types::ArrowPrimitiveType>(
+    a: &arrow_array::PrimitiveArray<T>,
     i: usize,
 ) -> std::result::Result<T::Native, DecodeError> {
     a.values()

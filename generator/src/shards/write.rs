@@ -65,7 +65,7 @@ pub fn writer_properties<T: Table>(rows_per_group: usize) -> Result<WriterProper
 /// The table's schema carrying the `huggingface` and `evr` metadata. pyarrow (and so
 /// `datasets`) takes schema metadata from the embedded `ARROW:schema`, not from the Parquet
 /// key-value list, so the keys are stored in both.
-pub fn schema_with_metadata<T: Table>() -> arrow::datatypes::SchemaRef {
+pub fn schema_with_metadata<T: Table>() -> arrow_schema::SchemaRef {
     let meta = [
         (HF_METADATA_KEY.to_string(), hf_metadata::<T>()),
         (EVR_METADATA_KEY.to_string(), evr_metadata::<T>()),

@@ -92,10 +92,10 @@ impl Batch {
         self.meta.is_empty()
     }
 
-    /// The model's input: [B,S,3,h,w] float in [0,1] on `device`, bilinearly resized when the
-    /// model's input size differs from the shards' images (converted after the transfer, so
-    /// only u8 crosses to a GPU).
-    pub fn input_frames(&self, input: &InputConfig, device: Device) -> Tensor {
+    /// The model's input: [B,S,3,h,w] float in [0,1] on `device`, resized (bilinear with
+    /// antialiasing, as torchvision's `resize`) when the model's input size differs from the
+    /// shards' images; converted after the transfer, so only u8 crosses to a GPU.
+    pub fn input_frames(&self, input: &InputConfig, device: Device) -> Result<Tensor> {
         let s = self.frames.size();
         let (b, steps, h, w) = (s[0], s[1], s[2], s[3]);
         let x = self
@@ -105,11 +105,11 @@ impl Batch {
             .to_kind(Kind::Float)
             / 255.0;
         if (h, w) == (input.height, input.width) {
-            return x.contiguous();
+            return Ok(x.contiguous());
         }
-        x.reshape([b * steps, 3, h, w])
-            .upsample_bilinear2d([input.height, input.width], false, None, None)
-            .view([b, steps, 3, input.height, input.width])
+        Ok(x.reshape([b * steps, 3, h, w])
+            .f_internal_upsample_bilinear2d_aa([input.height, input.width], false, None, None)?
+            .view([b, steps, 3, input.height, input.width]))
     }
 }
 

@@ -368,7 +368,7 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
             let batch = batch?;
             let t0 = Instant::now();
             let lr = stage_cfg.lr_at(pos.step, per_epoch);
-            let frames = batch.input_frames(&input, device);
+            let frames = batch.input_frames(&input, device)?;
             let out = model.forward_train(&frames, &batch.b0, &batch.targets, true)?;
             let total_loss = out.losses.total.double_value(&[]);
             if !total_loss.is_finite() {

@@ -94,7 +94,7 @@ pub fn predict_last(
 ) -> Result<Vec<(usize, PixelBox, Mask)>> {
     let _guard = tch::no_grad_guard();
     let input = model.config().input;
-    let frames = batch.input_frames(&input, device);
+    let frames = batch.input_frames(&input, device)?;
     let preds = model.predict_sequence(&frames, &batch.b0)?;
     let Some(last) = preds.last() else {
         return Ok(Vec::new());
