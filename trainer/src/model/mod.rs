@@ -537,56 +537,6 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
-    /// Timing probe, not a check: `cargo test -p evr-trainer --lib ci_step_time -- --ignored
-    /// --nocapture` prints one training step (batch 8, T = 10) at `ci` size.
-    #[test]
-    #[ignore]
-    fn ci_step_time() {
-        let cfg = ModelConfig::load(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/ci.json"),
-        )
-        .unwrap();
-        let vs = nn::VarStore::new(Device::Cpu);
-        let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
-        let (frames, b0, targets) = synthetic(&cfg, &[0, 1, 2, 3, 4, 5, 6, 7], 11);
-        let mut opt = nn::Sgd::default().build(&vs, 1e-3).unwrap();
-        for i in 0..4 {
-            let t = std::time::Instant::now();
-            let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
-            opt.backward_step(&out.losses.total);
-            eprintln!("ci train step {i}: {:.3} s", t.elapsed().as_secs_f64());
-        }
-        let _g = tch::no_grad_guard();
-        // Where the time goes (forward, batch statistics): trunk, GRU, one head pass.
-        let t = std::time::Instant::now();
-        let x = backbone::normalize(&frames.reshape([88, 3, 160, 200]));
-        let c4 = model.backbone.forward(&x, true);
-        let t1 = t.elapsed().as_secs_f64();
-        let fused = model.gru.seq(&c4.view([8, 11, 64, 10, 13]));
-        let t2 = t.elapsed().as_secs_f64();
-        let flat = fused.reshape([88, 64, 10, 13]);
-        let rois = model.roi.apply(
-            &flat,
-            &b0.repeat_interleave_self_int(11, 0, None::<i64>),
-            None,
-        );
-        let t3 = t.elapsed().as_secs_f64();
-        let _f = model.head.res5(&rois.unwrap(), true);
-        let t4 = t.elapsed().as_secs_f64();
-        eprintln!(
-            "ci forward: trunk {t1:.3} s, gru {:.3} s, roi {:.3} s, res5 {:.3} s",
-            t2 - t1,
-            t3 - t2,
-            t4 - t3
-        );
-        let t = std::time::Instant::now();
-        model.predict_sequence(&frames, &b0).unwrap();
-        eprintln!(
-            "ci inference, 8 x 11 frames: {:.3} s",
-            t.elapsed().as_secs_f64()
-        );
-    }
-
     #[test]
     fn freeze_at_stops_gradients_of_the_stem_and_res2() {
         let mut cfg = fixture();
