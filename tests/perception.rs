@@ -247,6 +247,47 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
     assert!(out.join("curves.png").is_file());
     assert!(out.join("checkpoints/best.safetensors").is_file());
 
+    // Stage 3 starts from the stage-1 weights: its first loss is near where stage 1 ended.
+    let ft = tmp("overfit-stage3");
+    let line = last_json(&ok(&[
+        "train",
+        "--stage",
+        "3",
+        "--from",
+        s(&out),
+        "--paths",
+        "shortest",
+        "--data",
+        s(fixture()),
+        "--config",
+        FIXTURE_MODEL,
+        "--out",
+        s(&ft),
+        "--threads",
+        "2",
+        "--seed",
+        "3",
+        "--train-instances",
+        "4",
+        "--val-instances",
+        "4",
+        "--epochs",
+        "1",
+    ]));
+    assert_eq!(line["stage"], "Three");
+    let first_ft: f64 = std::fs::read_to_string(ft.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .find(|v| v["kind"] == "train")
+        .and_then(|v| v["loss"].as_f64())
+        .unwrap();
+    assert!(
+        first_ft * 3.0 < first,
+        "stage 3 began at loss {first_ft:.3}, stage 1 at {first:.3}"
+    );
+    std::fs::remove_dir_all(&ft).ok();
+
     // Its predictions on the training instances: every class right, masks on the canvas.
     let pred = tmp("overfit-pred");
     let line = last_json(&ok(&[
