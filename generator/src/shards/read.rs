@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use arrow_array::RecordBatch;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{
-    ArrowReaderMetadata, ArrowReaderOptions, ParquetRecordBatchReaderBuilder,
+    ArrowReaderMetadata, ArrowReaderOptions, ParquetRecordBatchReaderBuilder, RowSelection,
 };
 use std::collections::VecDeque;
 use std::fs::File;
@@ -202,6 +202,37 @@ impl<T: Table> ShardReader<T> {
         })
     }
 
+    /// Reads only rows `rows` (indices inside the group, ascending, no repeats) of row group
+    /// `g`, in that order: the other rows' values are skipped, not decoded (a loader whose view
+    /// uses one episode of several per group reads only that one).
+    pub fn read_group_rows(&self, g: usize, rows: &[usize]) -> Result<Vec<T>> {
+        let sizes = self.group_sizes();
+        let n = sizes.get(g).copied().unwrap_or(0);
+        if rows.windows(2).any(|w| w[0] >= w[1]) || rows.last().is_some_and(|&r| r >= n) {
+            return Err(Error::shard(
+                &self.path,
+                None,
+                format!("row group {g}: rows {rows:?} are not ascending indices below {n}"),
+            ));
+        }
+        let first_row: usize = sizes[..g].iter().sum();
+        let batches = self.group_batches_with(g, None, Some(rows))?;
+        let path = self.path.clone();
+        guarded(&path, Some(first_row), || {
+            let mut out = Vec::with_capacity(rows.len());
+            for batch in &batches {
+                let recs = T::from_batch(batch).map_err(|e| {
+                    let at = e
+                        .row
+                        .map(|r| first_row + rows[(out.len() + r).min(rows.len() - 1)]);
+                    Error::shard(&path, at, format!("row group {g}: {}", e.message))
+                })?;
+                out.extend(recs);
+            }
+            Ok(out)
+        })
+    }
+
     /// Reads only the named top-level columns of row group `g` as Arrow batches (column
     /// projection: the other columns are neither read nor decompressed). Unknown names are an
     /// error naming the column.
@@ -224,6 +255,16 @@ impl<T: Table> ShardReader<T> {
     /// The Arrow batches of row group `g` (all columns, or the given root columns). Each call
     /// opens its own file handle, so row groups may be read from several threads at once.
     fn group_batches(&self, g: usize, roots: Option<Vec<usize>>) -> Result<Vec<RecordBatch>> {
+        self.group_batches_with(g, roots, None)
+    }
+
+    /// [`Self::group_batches`] with an optional row selection (ascending rows of the group).
+    fn group_batches_with(
+        &self,
+        g: usize,
+        roots: Option<Vec<usize>>,
+        rows: Option<&[usize]>,
+    ) -> Result<Vec<RecordBatch>> {
         let path = self.path.clone();
         if g >= self.info.row_groups {
             return Err(Error::shard(
@@ -245,16 +286,22 @@ impl<T: Table> ShardReader<T> {
                 let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
                 builder = builder.with_projection(mask);
             }
+            if let Some(rows) = rows {
+                let ranges = rows.iter().map(|&r| r..r + 1);
+                builder = builder
+                    .with_row_selection(RowSelection::from_consecutive_ranges(ranges, group_rows));
+            }
             let reader = builder.build().map_err(|e| at(e.to_string()))?;
             let mut out = Vec::new();
-            let mut rows = 0;
+            let mut read = 0;
             for batch in reader {
                 let batch = batch.map_err(|e| at(e.to_string()))?;
-                rows += batch.num_rows();
+                read += batch.num_rows();
                 out.push(batch);
             }
-            if rows != group_rows {
-                return Err(at(format!("yielded {rows} rows, footer says {group_rows}")));
+            let want = rows.map_or(group_rows, <[usize]>::len);
+            if read != want {
+                return Err(at(format!("yielded {read} rows, expected {want}")));
             }
             Ok(out)
         })

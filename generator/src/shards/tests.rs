@@ -140,6 +140,22 @@ fn row_groups_read_in_any_order() {
     }
     let e = r.read_group(sizes.len()).unwrap_err().to_string();
     assert!(e.contains("no row group") && e.contains(&f[0].name), "{e}");
+
+    // Selected rows of a group, and the key columns by projection.
+    let g0 = &es[..sizes[0]];
+    assert_eq!(
+        r.read_group_rows(0, &[0, 2]).unwrap(),
+        vec![g0[0].clone(), g0[2].clone()]
+    );
+    assert!(r.read_group_rows(0, &[]).unwrap().is_empty());
+    let e = r.read_group_rows(0, &[2, 1]).unwrap_err().to_string();
+    assert!(e.contains("ascending"), "{e}");
+    let keys = r.read_keys(0).unwrap();
+    assert_eq!(keys.len(), sizes[0]);
+    assert_eq!(keys[1].instance_id, g0[1].instance_id);
+    assert_eq!(keys[1].path_kind, g0[1].path_kind);
+    let e = r.read_group_columns(0, &["nope"]).unwrap_err().to_string();
+    assert!(e.contains("no column `nope`"), "{e}");
 }
 
 #[test]

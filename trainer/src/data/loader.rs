@@ -229,10 +229,15 @@ impl Loader {
     /// Builds the batches of `plan` and sends them; stops when the receiver hangs up.
     fn produce(&self, plan: Vec<Vec<usize>>, tx: SyncSender<Result<Batch>>) {
         let idx = &self.index;
-        let mut uses: HashMap<(usize, usize), usize> = HashMap::new();
+        // The rows of each row group this plan uses: only those are read.
+        let mut uses: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
         for i in plan.iter().flatten() {
             let e = &idx.episodes[*i];
-            *uses.entry((e.file, e.group)).or_default() += 1;
+            uses.entry((e.file, e.group)).or_default().push(e.row);
+        }
+        for rows in uses.values_mut() {
+            rows.sort_unstable();
+            rows.dedup();
         }
         let readers = self.pool.install(|| {
             idx.files
@@ -247,9 +252,9 @@ impl Loader {
                 return;
             }
         };
-        let mut cache: HashMap<(usize, usize), Vec<Option<EpisodeRecord>>> = HashMap::new();
+        let mut cache: HashMap<(usize, usize), HashMap<usize, EpisodeRecord>> = HashMap::new();
         for chunk in plan {
-            let batch = self.next_batch(&chunk, &readers, &mut cache, &mut uses);
+            let batch = self.next_batch(&chunk, &readers, &mut cache, &uses);
             let failed = batch.is_err();
             if tx.send(batch).is_err() || failed {
                 return;
@@ -263,8 +268,8 @@ impl Loader {
         &self,
         chunk: &[usize],
         readers: &[ShardReader<EpisodeRecord>],
-        cache: &mut HashMap<(usize, usize), Vec<Option<EpisodeRecord>>>,
-        uses: &mut HashMap<(usize, usize), usize>,
+        cache: &mut HashMap<(usize, usize), HashMap<usize, EpisodeRecord>>,
+        uses: &HashMap<(usize, usize), Vec<usize>>,
     ) -> Result<Batch> {
         let idx = &self.index;
         let mut missing: Vec<(usize, usize)> = chunk
@@ -274,30 +279,33 @@ impl Loader {
             .collect();
         missing.sort_unstable();
         missing.dedup();
+        let no_rows = Vec::new();
+        let wanted = |k: &(usize, usize)| uses.get(k).unwrap_or(&no_rows);
         let read = self.pool.install(|| {
             missing
                 .par_iter()
-                .map(|&(f, g)| readers[f].read_group(g).map_err(Error::from))
+                .map(|k| {
+                    readers[k.0]
+                        .read_group_rows(k.1, wanted(k))
+                        .map_err(Error::from)
+                })
                 .collect::<Result<Vec<_>>>()
         })?;
-        for (k, rows) in missing.into_iter().zip(read) {
-            cache.insert(k, rows.into_iter().map(Some).collect());
+        for (k, recs) in missing.into_iter().zip(read) {
+            cache.insert(k, wanted(&k).iter().copied().zip(recs).collect());
         }
         let mut records = Vec::with_capacity(chunk.len());
         for &i in chunk {
             let e = idx.episodes[i];
             let k = (e.file, e.group);
-            let rec = cache
-                .get_mut(&k)
-                .and_then(|rows| rows.get_mut(e.row))
-                .and_then(Option::take)
+            let rows = cache.get_mut(&k);
+            let rec = rows
+                .and_then(|rows| rows.remove(&e.row))
                 .ok_or_else(|| Error::Data {
                     path: idx.files[e.file].clone(),
                     message: format!("row group {} has no row {}", e.group, e.row),
                 })?;
-            let left = uses.entry(k).or_default();
-            *left = left.saturating_sub(1);
-            if *left == 0 {
+            if cache.get(&k).is_some_and(HashMap::is_empty) {
                 cache.remove(&k);
             }
             records.push((i, rec));
