@@ -75,8 +75,6 @@ pub struct Batch {
     pub amodal_boxes: Vec<PixelBox>,
     /// Frame 0's amodal mask per row, on the canvas (ground truth of the metrics).
     pub amodal_masks: Vec<Mask>,
-    /// Frame 0's visible mask per row, on the image (for the occluded-region metric).
-    pub visible_masks: Vec<Mask>,
     /// Which episode each row is.
     pub meta: Vec<SampleMeta>,
 }
@@ -322,11 +320,9 @@ impl Loader {
         let s = idx.frames_per_sample();
         let replicate = idx.view.replicate_first || idx.view.paths == Paths::Passive;
         let mut pixels = vec![0u8; records.len() * s * frame_len];
-        struct Decoded {
-            amodal: Mask,
-            visible: Mask,
-        }
-        let decoded: Vec<Decoded> = self.pool.install(|| {
+        // Frame 0's amodal mask per row (the evaluator reads visible masks from the shards
+        // itself, so the loader does not decode them).
+        let decoded: Vec<Mask> = self.pool.install(|| {
             pixels
                 .par_chunks_mut(s * frame_len)
                 .zip(records.par_iter())
@@ -358,8 +354,6 @@ impl Loader {
                     }
                     let amodal = Mask::from_rle(&rec.amodal_mask[0])
                         .map_err(|err| at(format!("amodal_mask[0]: {err}")))?;
-                    let visible = Mask::from_rle(&rec.visible_mask[0])
-                        .map_err(|err| at(format!("visible_mask[0]: {err}")))?;
                     if (amodal.width, amodal.height) != (c.canvas_width(), c.canvas_height()) {
                         return Err(at(format!(
                             "amodal_mask[0] is {}x{}, the canvas {}x{}",
@@ -369,7 +363,7 @@ impl Loader {
                             c.canvas_height()
                         )));
                     }
-                    Ok(Decoded { amodal, visible })
+                    Ok(amodal)
                 })
                 .collect::<Result<Vec<_>>>()
         })?;
@@ -397,7 +391,7 @@ impl Loader {
         let (hc, wc) = (c.canvas_height() as i64, c.canvas_width() as i64);
         let mut canvas_px = Vec::with_capacity((b * hc * wc) as usize);
         for d in &decoded {
-            canvas_px.extend_from_slice(&d.amodal.data);
+            canvas_px.extend_from_slice(&d.data);
         }
         let masks = Tensor::from_slice(&canvas_px).view([b, hc, wc]);
         let mask = crop_mask_targets(&masks, &amodal_image, &c, self.cfg.mask_size)?;
@@ -420,8 +414,6 @@ impl Loader {
                 }
             })
             .collect();
-        let (amodal_masks, visible_masks) =
-            decoded.into_iter().map(|d| (d.amodal, d.visible)).unzip();
         Ok(Batch {
             frames,
             b0,
@@ -432,8 +424,7 @@ impl Loader {
             },
             b0_image: records.iter().map(|(_, r)| r.visible_box[0]).collect(),
             amodal_boxes: records.iter().map(|(_, r)| r.amodal_box[0]).collect(),
-            amodal_masks,
-            visible_masks,
+            amodal_masks: decoded,
             meta,
         })
     }
