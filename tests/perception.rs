@@ -69,18 +69,17 @@ fn model_cfg() -> ModelConfig {
 fn loader(dir: &Path, split: Split, view: View, shuffle: bool, seed: u64, batch: usize) -> Loader {
     let cfg = model_cfg();
     let index = EpisodeIndex::open(dir, split, view).unwrap();
+    let lc = if shuffle {
+        LoaderConfig::training(&cfg, batch, 2, seed)
+    } else {
+        LoaderConfig::evaluation(&cfg, batch, 2)
+    };
+    // Small windows, so the fixture's few row groups still mix across windows.
     Loader::new(
         index,
         LoaderConfig {
-            batch,
-            shuffle,
-            drop_last: shuffle,
-            seed,
             window_groups: 2,
-            prefetch: 2,
-            threads: 2,
-            input: cfg.input,
-            mask_size: cfg.mask.size,
+            ..lc
         },
     )
     .unwrap()

@@ -68,24 +68,8 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
         tch::set_num_threads(o.threads as i32);
     }
     let batch = o.batch.unwrap_or(cfg.training.stage1.batch);
-    let make = || -> Result<Loader> {
-        let index = EpisodeIndex::open(&o.data, Split::Train, View::of(Paths::Shortest))?;
-        Loader::new(
-            index,
-            LoaderConfig {
-                batch,
-                shuffle: true,
-                drop_last: true,
-                seed: 1,
-                window_groups: 8,
-                prefetch: 2,
-                threads: o.threads,
-                input: cfg.input,
-                mask_size: cfg.mask.size,
-            },
-        )
-    };
-    let loader = make()?;
+    let index = EpisodeIndex::open(&o.data, Split::Train, View::of(Paths::Shortest))?;
+    let loader = Loader::new(index, LoaderConfig::training(&cfg, batch, o.threads, 1))?;
     let per_epoch = loader.batches_per_epoch();
     let need = o.batches.max(o.train_steps + 1);
     if per_epoch < need {

@@ -1,20 +1,19 @@
 //! `evr predict`: a trained perception model over every episode of a split, one row per
-//! (episode, step) in the `predictions` table (`docs/dataset-format.md`), plus
-//! `predictions.json` naming the model (checkpoint sha256), the data and the view.
+//! (episode, step) in the `predictions` table (`docs/dataset-format.md`), plus a JSON file of
+//! the same stem naming the model (checkpoint sha256), the data and the view.
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
-use crate::train::validate::{ValMetrics, binary_masks, pixel_boxes};
-use crate::train::{checkpoint, checkpoint_path, parse_device, run_dir_of};
+use crate::train::validate::{MetricSums, ValMetrics, rows_on_canvas};
+use crate::train::{checkpoint, checkpoint_path, parse_device, run_dir_of, write_json};
 use crate::{Error, Result};
 use evr_generator::profile::Split;
-use evr_generator::shards::manifest::hex;
+use evr_generator::shards::manifest::sha256_file;
 use evr_generator::shards::{FileEntry, PredictionRecord, ShardWriter, WriterOptions};
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tch::{Device, Kind, nn};
+use tch::{Device, nn};
 
 /// What to predict.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,15 +67,6 @@ pub struct PredictReport {
     pub last_step: ValMetrics,
     /// Seconds.
     pub seconds: f64,
-}
-
-/// sha256 of a file, hex.
-pub fn sha256_file(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Data {
-        path: path.into(),
-        message: e.to_string(),
-    })?;
-    Ok(hex(&Sha256::digest(&bytes)))
 }
 
 /// The model config of a checkpoint: `config.json` of its run directory.
@@ -134,17 +124,7 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     let episodes = index.episodes.len();
     let loader = Loader::new(
         index,
-        LoaderConfig {
-            batch: opts.batch.max(1),
-            shuffle: false,
-            drop_last: false,
-            seed: 0,
-            window_groups: 8,
-            prefetch: 2,
-            threads: opts.threads,
-            input: cfg.input,
-            mask_size: cfg.mask.size,
-        },
+        LoaderConfig::evaluation(&cfg, opts.batch.max(1), opts.threads),
     )?;
     let canvas = loader.index().canvas;
     let mut writer = ShardWriter::<PredictionRecord>::with_stem(
@@ -156,7 +136,7 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
             max_file_bytes: 1 << 40,
         },
     )?;
-    let mut sums = (0usize, 0f64, 0f64, 0f64);
+    let mut sums = MetricSums::default();
     let _guard = tch::no_grad_guard();
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
@@ -165,26 +145,10 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
         let gt = Vec::<i64>::try_from(&batch.targets.class)?;
         let last = preds.len().saturating_sub(1);
         for (t, p) in preds.iter().enumerate() {
-            let on = p.on_canvas(&cfg.input, &canvas)?;
-            let probs = Vec::<f32>::try_from(
-                p.class_probs
-                    .to_kind(Kind::Float)
-                    .to_device(Device::Cpu)
-                    .reshape([-1]),
-            )?;
-            let boxes = pixel_boxes(&on.amodal_box)?;
-            let masks = binary_masks(&on.mask_probs)?;
-            let k = crate::model::CLASSES as usize;
-            for (i, meta) in batch.meta.iter().enumerate() {
-                let class_probs = probs[i * k..(i + 1) * k].to_vec();
+            let rows = rows_on_canvas(p, &cfg.input, &canvas)?;
+            for (i, (meta, row)) in batch.meta.iter().zip(rows).enumerate() {
                 if t == last {
-                    let best = (0..k)
-                        .max_by(|&a, &b| class_probs[a].total_cmp(&class_probs[b]))
-                        .unwrap_or(0);
-                    sums.0 += 1;
-                    sums.1 += f64::from(u8::from(best as i64 == gt[i]));
-                    sums.2 += f64::from(boxes[i].iou(&batch.amodal_boxes[i]));
-                    sums.3 += f64::from(masks[i].iou(&batch.amodal_masks[i]));
+                    sums.add_row(&row, &batch, gt[i], i);
                 }
                 writer.append(PredictionRecord {
                     instance_id: loader.index().instances[meta.instance].instance_id.clone(),
@@ -193,15 +157,14 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
                     path_index: meta.path_index,
                     replicated: opts.replicate_first,
                     step: t as u32,
-                    class_probs,
-                    amodal_box: boxes[i],
-                    amodal_mask: masks[i].to_rle()?,
+                    amodal_mask: row.amodal_mask.to_rle()?,
+                    class_probs: row.class_probs,
+                    amodal_box: row.amodal_box,
                 })?;
             }
         }
     }
     let files = writer.finish()?;
-    let n = sums.0.max(1) as f64;
     let report = PredictReport {
         out: opts.out.clone(),
         checkpoint_sha256: sha256_file(&ckpt)?,
@@ -213,26 +176,13 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
         episodes,
         rows: files.iter().map(|f| f.rows).sum(),
         files,
-        last_step: ValMetrics {
-            episodes: sums.0,
-            class_acc: sums.1 / n,
-            box_iou: sums.2 / n,
-            mask_iou: sums.3 / n,
-        },
+        last_step: sums.mean(),
         seconds: started.elapsed().as_secs_f64(),
     };
     let name = format!(
         "{}.json",
         stem(opts.split, opts.paths, opts.replicate_first)
     );
-    let text = serde_json::to_string_pretty(&report).map_err(|e| Error::Shape(e.to_string()))?;
-    let path = opts.out.join(name);
-    let tmp = opts.out.join(".predictions.json.tmp");
-    std::fs::write(&tmp, text + "\n")
-        .and_then(|_| std::fs::rename(&tmp, &path))
-        .map_err(|e| Error::Data {
-            path,
-            message: e.to_string(),
-        })?;
+    write_json(&opts.out.join(name), &report)?;
     Ok(report)
 }

@@ -175,57 +175,42 @@ impl<T: Table> ShardReader<T> {
     /// Reads row group `g` in any order (a shuffling loader's access); errors name the file
     /// and the group's first row.
     pub fn read_group(&self, g: usize) -> Result<Vec<T>> {
-        let path = self.path.clone();
-        if g >= self.info.row_groups {
-            return Err(Error::shard(
-                &path,
-                None,
-                format!("no row group {g} (the file has {})", self.info.row_groups),
-            ));
-        }
-        let first_row: usize = self.group_sizes()[..g].iter().sum();
-        let group_rows = self.group_sizes()[g];
-        let batches = self.group_batches(g, None)?;
-        guarded(&path, Some(first_row), || {
-            let mut out = Vec::with_capacity(group_rows.min(1 << 16));
-            for batch in &batches {
-                let recs = T::from_batch(batch).map_err(|e| {
-                    Error::shard(
-                        &path,
-                        Some(first_row + out.len() + e.row.unwrap_or(0)),
-                        format!("row group {g}: {}", e.message),
-                    )
-                })?;
-                out.extend(recs);
-            }
-            Ok(out)
-        })
+        self.decode_group(g, None)
     }
 
     /// Reads only rows `rows` (indices inside the group, ascending, no repeats) of row group
     /// `g`, in that order: the other rows' values are skipped, not decoded (a loader whose view
     /// uses one episode of several per group reads only that one).
     pub fn read_group_rows(&self, g: usize, rows: &[usize]) -> Result<Vec<T>> {
-        let sizes = self.group_sizes();
-        let n = sizes.get(g).copied().unwrap_or(0);
-        if rows.windows(2).any(|w| w[0] >= w[1]) || rows.last().is_some_and(|&r| r >= n) {
+        if let Some(&n) = self.group_sizes().get(g)
+            && (rows.windows(2).any(|w| w[0] >= w[1]) || rows.last().is_some_and(|&r| r >= n))
+        {
             return Err(Error::shard(
                 &self.path,
                 None,
                 format!("row group {g}: rows {rows:?} are not ascending indices below {n}"),
             ));
         }
-        let first_row: usize = sizes[..g].iter().sum();
-        let batches = self.group_batches_with(g, None, Some(rows))?;
-        let path = self.path.clone();
-        guarded(&path, Some(first_row), || {
-            let mut out = Vec::with_capacity(rows.len());
+        self.decode_group(g, Some(rows))
+    }
+
+    /// Records of row group `g` (all rows, or the selected ones); errors name the file, the
+    /// group and the row.
+    fn decode_group(&self, g: usize, rows: Option<&[usize]>) -> Result<Vec<T>> {
+        let batches = self.group_batches(g, None, rows)?;
+        let first_row: usize = self.group_sizes()[..g].iter().sum();
+        let path = &self.path;
+        guarded(path, Some(first_row), || {
+            let mut out = Vec::new();
             for batch in &batches {
                 let recs = T::from_batch(batch).map_err(|e| {
-                    let at = e
-                        .row
-                        .map(|r| first_row + rows[(out.len() + r).min(rows.len() - 1)]);
-                    Error::shard(&path, at, format!("row group {g}: {}", e.message))
+                    let k = out.len() + e.row.unwrap_or(0);
+                    let row = rows.map_or(k, |rs| rs[k.min(rs.len().saturating_sub(1))]);
+                    Error::shard(
+                        path,
+                        Some(first_row + row),
+                        format!("row group {g}: {}", e.message),
+                    )
                 })?;
                 out.extend(recs);
             }
@@ -249,17 +234,13 @@ impl<T: Table> ShardReader<T> {
             })?;
             roots.push(i);
         }
-        self.group_batches(g, Some(roots))
+        self.group_batches(g, Some(roots), None)
     }
 
-    /// The Arrow batches of row group `g` (all columns, or the given root columns). Each call
-    /// opens its own file handle, so row groups may be read from several threads at once.
-    fn group_batches(&self, g: usize, roots: Option<Vec<usize>>) -> Result<Vec<RecordBatch>> {
-        self.group_batches_with(g, roots, None)
-    }
-
-    /// [`Self::group_batches`] with an optional row selection (ascending rows of the group).
-    fn group_batches_with(
+    /// The Arrow batches of row group `g`: all columns or the given root columns, all rows or
+    /// the given ones (ascending rows of the group). Each call opens its own file handle, so
+    /// row groups may be read from several threads at once.
+    fn group_batches(
         &self,
         g: usize,
         roots: Option<Vec<usize>>,

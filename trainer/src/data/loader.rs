@@ -8,7 +8,7 @@
 //! function of the seed and the epoch, so a resumed run sees the batches it would have seen.
 use super::{EpisodeIndex, Paths};
 use crate::model::Targets;
-use crate::model::config::InputConfig;
+use crate::model::config::{InputConfig, ModelConfig};
 use crate::model::heads::crop_mask_targets;
 use crate::{Error, Result};
 use evr_generator::bbox::PixelBox;
@@ -44,6 +44,34 @@ pub struct LoaderConfig {
     pub input: InputConfig,
     /// Side of the mask targets.
     pub mask_size: i64,
+}
+
+impl LoaderConfig {
+    /// Evaluation: every episode in file order, for `cfg`'s input and mask size (8-group
+    /// windows and 2 batches of prefetch, the loader's defaults).
+    pub fn evaluation(cfg: &ModelConfig, batch: usize, threads: usize) -> LoaderConfig {
+        LoaderConfig {
+            batch,
+            shuffle: false,
+            drop_last: false,
+            seed: 0,
+            window_groups: 8,
+            prefetch: 2,
+            threads,
+            input: cfg.input,
+            mask_size: cfg.mask.size,
+        }
+    }
+
+    /// Training: the seeded block shuffle, full batches only.
+    pub fn training(cfg: &ModelConfig, batch: usize, threads: usize, seed: u64) -> LoaderConfig {
+        LoaderConfig {
+            shuffle: true,
+            drop_last: true,
+            seed,
+            ..LoaderConfig::evaluation(cfg, batch, threads)
+        }
+    }
 }
 
 /// Which episode a batch row is.

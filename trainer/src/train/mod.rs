@@ -158,7 +158,8 @@ pub fn run_dir_of(ckpt: &Path) -> Option<&Path> {
     ckpt.parent().and_then(Path::parent)
 }
 
-fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+/// Writes `value` as pretty JSON to `path` through a `.tmp` file and a rename.
+pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value).map_err(|e| Error::Shape(e.to_string()))?;
     let tmp = PathBuf::from(format!("{}.tmp", path.display()));
     std::fs::write(&tmp, text + "\n")
@@ -226,20 +227,12 @@ fn loader_for(
     if let Some(n) = instances {
         index.truncate_instances(n);
     }
-    Loader::new(
-        index,
-        LoaderConfig {
-            batch,
-            shuffle: train,
-            drop_last: train,
-            seed: opts.seed,
-            window_groups: 8,
-            prefetch: 2,
-            threads: opts.threads,
-            input: cfg.input,
-            mask_size: cfg.mask.size,
-        },
-    )
+    let lc = if train {
+        LoaderConfig::training(cfg, batch, opts.threads, opts.seed)
+    } else {
+        LoaderConfig::evaluation(cfg, batch, opts.threads)
+    };
+    Loader::new(index, lc)
 }
 
 /// The most frequent training class (the copy baseline's answer).

@@ -4,8 +4,10 @@
 //! scored on the same episodes, so a model's numbers always come with the bar to clear.
 use crate::Result;
 use crate::data::{Batch, Loader};
-use crate::model::TemporalMaskRcnn;
+use crate::model::config::InputConfig;
+use crate::model::{CLASSES, Prediction, TemporalMaskRcnn};
 use evr_generator::bbox::PixelBox;
+use evr_generator::canvas::Canvas;
 use evr_generator::mask::Mask;
 use serde::Serialize;
 use tch::{Device, Kind, Tensor};
@@ -30,22 +32,35 @@ impl ValMetrics {
     }
 }
 
-#[derive(Default)]
-struct Sums {
+/// Running sums of the three metrics, for [`ValMetrics`].
+#[derive(Debug, Default)]
+pub struct MetricSums {
     n: usize,
     acc: f64,
     boxes: f64,
     masks: f64,
 }
 
-impl Sums {
-    fn add(&mut self, correct: bool, b: f32, m: f32) {
+impl MetricSums {
+    /// Adds one episode's result.
+    pub fn add(&mut self, correct: bool, box_iou: f32, mask_iou: f32) {
         self.n += 1;
         self.acc += f64::from(u8::from(correct));
-        self.boxes += f64::from(b);
-        self.masks += f64::from(m);
+        self.boxes += f64::from(box_iou);
+        self.masks += f64::from(mask_iou);
     }
-    fn mean(&self) -> ValMetrics {
+
+    /// Adds the prediction for row `i` of `batch`, scored against frame 0's ground truth.
+    pub fn add_row(&mut self, p: &RowPrediction, batch: &Batch, gt_class: i64, i: usize) {
+        self.add(
+            p.class as i64 == gt_class,
+            p.amodal_box.iou(&batch.amodal_boxes[i]),
+            p.amodal_mask.iou(&batch.amodal_masks[i]),
+        );
+    }
+
+    /// The means (zeros when nothing was added).
+    pub fn mean(&self) -> ValMetrics {
         let n = self.n.max(1) as f64;
         ValMetrics {
             episodes: self.n,
@@ -54,6 +69,49 @@ impl Sums {
             mask_iou: self.masks / n,
         }
     }
+}
+
+/// One batch row's prediction at the shards' resolution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowPrediction {
+    /// Class probabilities in label order.
+    pub class_probs: Vec<f32>,
+    /// The most probable class (the first of equal maxima, as `argmax`).
+    pub class: usize,
+    /// Amodal box, image pixels.
+    pub amodal_box: PixelBox,
+    /// Amodal mask (probabilities ≥ 0.5) on the canvas.
+    pub amodal_mask: Mask,
+}
+
+/// A step's prediction per batch row: the box scaled to the canvas's image and the mask pasted
+/// on the canvas ([`crate::model::Prediction::on_canvas`]).
+pub fn rows_on_canvas(
+    p: &Prediction,
+    input: &InputConfig,
+    canvas: &Canvas,
+) -> Result<Vec<RowPrediction>> {
+    let on = p.on_canvas(input, canvas)?;
+    let probs = Vec::<f32>::try_from(
+        p.class_probs
+            .to_kind(Kind::Float)
+            .to_device(Device::Cpu)
+            .reshape([-1]),
+    )?;
+    let k = CLASSES as usize;
+    let boxes = pixel_boxes(&on.amodal_box)?;
+    let masks = binary_masks(&on.mask_probs)?;
+    Ok(probs
+        .chunks(k)
+        .zip(boxes)
+        .zip(masks)
+        .map(|((pr, amodal_box), amodal_mask)| RowPrediction {
+            class: (0..pr.len()).fold(0, |best, c| if pr[c] > pr[best] { c } else { best }),
+            class_probs: pr.to_vec(),
+            amodal_box,
+            amodal_mask,
+        })
+        .collect())
 }
 
 /// Canvas mask probabilities [B,Hc,Wc] → binary masks (threshold 0.5).
@@ -84,49 +142,22 @@ pub fn pixel_boxes(t: &Tensor) -> Result<Vec<PixelBox>> {
         .collect())
 }
 
-/// The model's prediction after the batch's last frame, per row: (class, amodal box in image
-/// pixels, amodal mask on the canvas).
-pub fn predict_last(
-    model: &TemporalMaskRcnn,
-    batch: &Batch,
-    loader: &Loader,
-    device: Device,
-) -> Result<Vec<(usize, PixelBox, Mask)>> {
-    let _guard = tch::no_grad_guard();
-    let input = model.config().input;
-    let frames = batch.input_frames(&input, device)?;
-    let preds = model.predict_sequence(&frames, &batch.b0)?;
-    let Some(last) = preds.last() else {
-        return Ok(Vec::new());
-    };
-    let canvas = loader.index().canvas;
-    let on = last.on_canvas(&input, &canvas)?;
-    let classes = Vec::<i64>::try_from(last.class_probs.argmax(-1, false).to_device(Device::Cpu))?;
-    let boxes = pixel_boxes(&on.amodal_box)?;
-    let masks = binary_masks(&on.mask_probs)?;
-    Ok(classes
-        .into_iter()
-        .zip(boxes)
-        .zip(masks)
-        .map(|((c, b), m)| (c as usize, b, m))
-        .collect())
-}
-
 /// Scores `model` on every episode of `loader` at the last step.
 pub fn validate(model: &TemporalMaskRcnn, loader: &Loader, device: Device) -> Result<ValMetrics> {
-    let mut sums = Sums::default();
+    let _guard = tch::no_grad_guard();
+    let input = model.config().input;
+    let canvas = loader.index().canvas;
+    let mut sums = MetricSums::default();
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
+        let frames = batch.input_frames(&input, device)?;
+        let preds = model.predict_sequence(&frames, &batch.b0)?;
+        let Some(last) = preds.last() else {
+            continue;
+        };
         let gt_class = Vec::<i64>::try_from(&batch.targets.class)?;
-        for (i, (c, b, m)) in predict_last(model, &batch, loader, device)?
-            .into_iter()
-            .enumerate()
-        {
-            sums.add(
-                c as i64 == gt_class[i],
-                b.iou(&batch.amodal_boxes[i]),
-                m.iou(&batch.amodal_masks[i]),
-            );
+        for (i, row) in rows_on_canvas(last, &input, &canvas)?.iter().enumerate() {
+            sums.add_row(row, &batch, gt_class[i], i);
         }
     }
     Ok(sums.mean())
@@ -136,7 +167,7 @@ pub fn validate(model: &TemporalMaskRcnn, loader: &Loader, device: Device) -> Re
 /// mask = b_0 filled on the canvas.
 pub fn copy_baselines(loader: &Loader, majority: usize) -> Result<ValMetrics> {
     let canvas = loader.index().canvas;
-    let mut sums = Sums::default();
+    let mut sums = MetricSums::default();
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
         let gt_class = Vec::<i64>::try_from(&batch.targets.class)?;
