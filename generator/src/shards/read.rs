@@ -94,6 +94,7 @@ pub fn read_file_info(path: &Path) -> Result<FileInfo> {
 }
 
 /// Streams the records of one shard file, a row group at a time.
+#[derive(Debug)]
 pub struct ShardReader<T: Table> {
     path: PathBuf,
     meta: ArrowReaderMetadata,

@@ -60,6 +60,9 @@ pub struct EpisodeIndex {
     pub steps: usize,
     /// Episode files of the split, in manifest order.
     pub files: Vec<PathBuf>,
+    /// Their readers (footers parsed once, when the index is built; reads of row groups open
+    /// their own file handles, so the loader's threads share them).
+    pub readers: Vec<ShardReader<EpisodeRecord>>,
     /// Row count of every row group of every file.
     pub group_sizes: Vec<Vec<usize>>,
     /// Instances of the split, in instance-table order.
@@ -104,8 +107,9 @@ impl EpisodeIndex {
 
         let entries: Vec<_> = manifest.files_of(TableKind::Episodes, split).collect();
         let files: Vec<PathBuf> = entries.iter().map(|f| dir.join(&f.name)).collect();
-        // Keys of every row group, files in parallel (footer + three small columns each).
-        let keys: Vec<Vec<Vec<_>>> = files
+        // Readers and the keys of every row group, files in parallel (footer + three small
+        // columns each).
+        let opened: Vec<(ShardReader<EpisodeRecord>, Vec<Vec<_>>)> = files
             .par_iter()
             .zip(entries.par_iter())
             .map(|(path, entry)| {
@@ -120,11 +124,13 @@ impl EpisodeIndex {
                         ),
                     ));
                 }
-                (0..reader.group_sizes().len())
+                let keys = (0..reader.group_sizes().len())
                     .map(|g| reader.read_keys(g).map_err(Error::from))
-                    .collect::<Result<Vec<_>>>()
+                    .collect::<Result<Vec<_>>>()?;
+                Ok((reader, keys))
             })
             .collect::<Result<_>>()?;
+        let (readers, keys): (Vec<_>, Vec<_>) = opened.into_iter().unzip();
 
         let mut group_sizes = Vec::with_capacity(files.len());
         let mut episodes = Vec::new();
@@ -174,6 +180,7 @@ impl EpisodeIndex {
             canvas,
             steps,
             files,
+            readers,
             group_sizes,
             instances,
             episodes,

@@ -15,7 +15,7 @@ use evr_generator::bbox::PixelBox;
 use evr_generator::mask::Mask;
 use evr_generator::rng::Rng;
 use evr_generator::shards::codec::decode_rgb_into;
-use evr_generator::shards::{EpisodeRecord, PathKind, ShardReader};
+use evr_generator::shards::{EpisodeRecord, PathKind};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -265,22 +265,9 @@ impl Loader {
             rows.sort_unstable();
             rows.dedup();
         }
-        let readers = self.pool.install(|| {
-            idx.files
-                .par_iter()
-                .map(|p| ShardReader::<EpisodeRecord>::open(p).map_err(Error::from))
-                .collect::<Result<Vec<_>>>()
-        });
-        let readers = match readers {
-            Ok(r) => r,
-            Err(e) => {
-                let _ = tx.send(Err(e));
-                return;
-            }
-        };
         let mut cache: HashMap<(usize, usize), HashMap<usize, EpisodeRecord>> = HashMap::new();
         for chunk in plan {
-            let batch = self.next_batch(&chunk, &readers, &mut cache, &uses);
+            let batch = self.next_batch(&chunk, &mut cache, &uses);
             let failed = batch.is_err();
             if tx.send(batch).is_err() || failed {
                 return;
@@ -293,7 +280,6 @@ impl Loader {
     fn next_batch(
         &self,
         chunk: &[usize],
-        readers: &[ShardReader<EpisodeRecord>],
         cache: &mut HashMap<(usize, usize), HashMap<usize, EpisodeRecord>>,
         uses: &HashMap<(usize, usize), Vec<usize>>,
     ) -> Result<Batch> {
@@ -311,7 +297,7 @@ impl Loader {
             missing
                 .par_iter()
                 .map(|k| {
-                    readers[k.0]
+                    idx.readers[k.0]
                         .read_group_rows(k.1, wanted(k))
                         .map_err(Error::from)
                 })
