@@ -39,10 +39,14 @@ enum Command {
     Stats(commands::stats::Args),
     /// Join the manifests of --shard K/N runs into one dataset.json.
     Merge(commands::merge::Args),
-    /// Train the perception model: stage 1 (passive or shortest paths) or 3 (active paths).
+    /// Train: the perception (stage 1 on passive or shortest paths, stage 3 on active paths) or
+    /// the policy (stage 2, REINFORCE against the live renderer).
     Train(commands::train::Args),
+    /// Render a trained policy's paths for every instance of a split into active-path shards.
+    Rollout(commands::rollout::Args),
     /// Run a trained perception model over a split and write its predictions table.
     Predict(commands::predict::Args),
+    Eval(commands::eval::Args),
     /// The whole pipeline on a profile, as far as it is built (generate, verify, stats).
     Reproduce(commands::reproduce::Args),
     /// Benchmarks (last output line is one JSON object).
@@ -67,8 +71,10 @@ fn main() {
         Command::Verify(a) => commands::verify::run(a),
         Command::Stats(a) => commands::stats::run(a),
         Command::Merge(a) => commands::merge::run(a),
-        Command::Train(a) => commands::train::run(a),
+        Command::Train(a) => commands::train::run(a, &manifests),
+        Command::Rollout(a) => commands::rollout::run(a),
         Command::Predict(a) => commands::predict::run(a),
+        Command::Eval(a) => commands::eval::run(a),
         Command::Reproduce(a) => commands::reproduce::run(a, &manifests),
     };
     if let Err(e) = result {

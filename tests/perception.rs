@@ -8,59 +8,10 @@ use evr_generator::profile::Split;
 use evr_generator::shards::{PredictionRecord, read_file};
 use evr_trainer::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use evr_trainer::model::config::ModelConfig;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
-use std::time::{Duration, Instant};
+use std::path::Path;
 
-const FIXTURE_MODEL: &str = "manifests/models/fixture.json";
-
-fn evr() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_evr"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn ok(args: &[&str]) -> String {
-    let o: Output = evr().args(args).output().expect("run evr");
-    assert!(
-        o.status.success(),
-        "evr {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn last_json(stdout: &str) -> serde_json::Value {
-    serde_json::from_str(stdout.lines().last().expect("a JSON line")).expect("JSON")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("evr-pc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn fixture() -> &'static Path {
-    static R: OnceLock<PathBuf> = OnceLock::new();
-    R.get_or_init(|| {
-        let d = tmp("data");
-        ok(&[
-            "generate",
-            "--profile",
-            "fixture",
-            "--out",
-            s(&d),
-            "--workers",
-            "2",
-        ]);
-        d
-    })
-}
+mod common;
+use common::*;
 
 fn model_cfg() -> ModelConfig {
     ModelConfig::load(Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE_MODEL)).unwrap()
@@ -341,48 +292,8 @@ fn sigkill_and_resume_end_bit_identical() {
     ok(&train_args(fixture(), &reference, &extra));
 
     let run = tmp("resume-killed");
-    let mut child = evr()
-        .args(train_args(fixture(), &run, &extra))
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
     // Kill once a few steps are in the log (mid-epoch-2 at the latest).
-    let t0 = Instant::now();
-    loop {
-        let steps = std::fs::read_to_string(run.join("metrics.jsonl"))
-            .map(|t| t.lines().filter(|l| l.contains("\"train\"")).count())
-            .unwrap_or(0);
-        if steps >= 3 || t0.elapsed() > Duration::from_secs(120) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.kill().unwrap();
-    let status = child.wait().unwrap();
-    assert!(!status.success(), "killed before it finished");
-    let line = last_json(&ok(&["train", "--resume", s(&run)]));
-    assert_eq!(line["finished"], true);
-    for f in [
-        "checkpoints/last.safetensors",
-        "checkpoints/best.safetensors",
-    ] {
-        let a = std::fs::read(reference.join(f)).unwrap();
-        let b = std::fs::read(run.join(f)).unwrap();
-        assert!(a == b, "{f} differs after kill + resume");
-    }
-    let lines = |d: &Path| -> Vec<serde_json::Value> {
-        std::fs::read_to_string(d.join("metrics.jsonl"))
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                v.as_object_mut().unwrap().remove("step_seconds");
-                v
-            })
-            .collect()
-    };
-    assert_eq!(lines(&reference), lines(&run), "metrics.jsonl differs");
+    kill_resume_and_compare(&train_args(fixture(), &run, &extra), &run, &reference);
     // A second start into the same directory is refused, not overwritten.
     let o = evr()
         .args(train_args(fixture(), &run, &extra))

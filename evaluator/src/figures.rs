@@ -58,6 +58,56 @@ fn fig_err(out: &Path) -> impl Fn(String) -> Error + '_ {
     }
 }
 
+/// An x-y chart of `f64` ranges on `area` with the house style: caption, mesh, axis labels.
+fn line_chart<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: &str,
+    out: &Path,
+) -> Result<
+    ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+> {
+    let err = fig_err(out);
+    let mut c = ChartBuilder::on(area)
+        .margin(14)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .caption(caption, ("sans-serif", 18))
+        .build_cartesian_2d(x, y)
+        .map_err(|e| err(e.to_string()))?;
+    c.configure_mesh()
+        .x_desc(x_desc)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    Ok(c)
+}
+
+/// Draws the series labels of `c` in a framed box at `pos`.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    c: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    pos: SeriesLabelPosition,
+    out: &Path,
+) -> Result<()> {
+    c.configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| fig_err(out)(e.to_string()))
+}
+
 /// Figure 3: per category, three grouped bars (train / val / test), each stacked hard (lower,
 /// orange) below easy (upper, blue). Written to `out` atomically.
 pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
@@ -141,22 +191,28 @@ pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
     std::fs::rename(&tmp, out).map_err(|e| err(e.to_string()))
 }
 
+/// The JSON objects of a `metrics.jsonl`, one per line; errors name the file and line.
+fn read_jsonl(path: &Path) -> Result<Vec<serde_json::Value>> {
+    let err = |message: String| Error::Figure {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    text.lines()
+        .enumerate()
+        .map(|(n, l)| serde_json::from_str(l).map_err(|e| err(format!("line {}: {e}", n + 1))))
+        .collect()
+}
+
 /// Training curves of a run from its `metrics.jsonl`: the training loss per step (left) and
 /// the validation metrics per epoch with the copy baselines dashed (right). Written atomically.
 pub fn training_curves(metrics: &Path, out: &Path) -> Result<()> {
     ensure_font(out)?;
     let err = fig_err(out);
-    let text = std::fs::read_to_string(metrics).map_err(|e| Error::Figure {
-        path: metrics.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let lines = read_jsonl(metrics)?;
     let mut loss: Vec<(f64, f64)> = Vec::new();
     let mut val: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let v: serde_json::Value = serde_json::from_str(line).map_err(|e| Error::Figure {
-            path: metrics.to_path_buf(),
-            message: format!("line {}: {e}", n + 1),
-        })?;
+    for v in &lines {
         let num = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
         match v["kind"].as_str() {
             Some("train") => loss.push((num("step"), num("loss"))),
@@ -183,34 +239,26 @@ pub fn training_curves(metrics: &Path, out: &Path) -> Result<()> {
             .map(|p| p.1)
             .filter(|x| x.is_finite())
             .fold(1e-3, f64::max);
-        let mut c = ChartBuilder::on(&left)
-            .margin(14)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .caption("training loss", ("sans-serif", 20))
-            .build_cartesian_2d(0f64..max_step, 0f64..max_loss * 1.05)
-            .map_err(|e| err(e.to_string()))?;
-        c.configure_mesh()
-            .x_desc("step")
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
+        let mut c = line_chart(
+            &left,
+            "training loss",
+            0f64..max_step,
+            0f64..max_loss * 1.05,
+            "step",
+            out,
+        )?;
         c.draw_series(LineSeries::new(loss.iter().copied(), EASY.stroke_width(2)))
             .map_err(|e| err(e.to_string()))?;
 
         let max_epoch = val.iter().map(|p| p.0).fold(1.0, f64::max);
-        let mut c = ChartBuilder::on(&right)
-            .margin(14)
-            .x_label_area_size(36)
-            .y_label_area_size(48)
-            .caption("validation (dashed: copy baselines)", ("sans-serif", 20))
-            .build_cartesian_2d(0.5f64..max_epoch + 0.5, 0f64..1f64)
-            .map_err(|e| err(e.to_string()))?;
-        c.configure_mesh()
-            .x_desc("epoch")
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
+        let mut c = line_chart(
+            &right,
+            "validation (dashed: copy baselines)",
+            0.5f64..max_epoch + 0.5,
+            0f64..1f64,
+            "epoch",
+            out,
+        )?;
         let colours = [
             RGBColor(31, 119, 180),
             RGBColor(255, 127, 14),
@@ -235,13 +283,104 @@ pub fn training_curves(metrics: &Path, out: &Path) -> Result<()> {
                 .map_err(|e| err(e.to_string()))?;
             }
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()
+        legend(&mut c, SeriesLabelPosition::LowerRight, out)?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| err(e.to_string()))
+}
+
+/// Stage-2 curves of a run from its `metrics.jsonl`: the mean episode reward per update
+/// (training episodes thin, the greedy policy on val thick, the random policy and the shortest
+/// paths on val dashed) and the share of each action in the training episodes per update.
+pub fn policy_curves(metrics: &Path, out: &Path) -> Result<()> {
+    ensure_font(out)?;
+    let err = fig_err(out);
+    let lines = read_jsonl(metrics)?;
+    let mut train: Vec<(f64, f64, Vec<f64>)> = Vec::new();
+    let mut val: Vec<(f64, f64)> = Vec::new();
+    let mut refs = (f64::NAN, f64::NAN);
+    for v in &lines {
+        let num = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+        match v["kind"].as_str() {
+            Some("train") => {
+                let counts: Vec<f64> = v["actions"]
+                    .as_array()
+                    .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(0.0)).collect())
+                    .unwrap_or_default();
+                let total: f64 = counts.iter().sum::<f64>().max(1.0);
+                train.push((
+                    num("step"),
+                    num("reward"),
+                    counts.iter().map(|c| c / total).collect(),
+                ));
+            }
+            Some("val") => {
+                val.push((num("step"), num("reward")));
+                refs = (num("random_reward"), num("shortest_reward"));
+            }
+            _ => {}
+        }
+    }
+    let tmp = out.with_extension("tmp.png");
+    {
+        let root = BitMapBackend::new(&tmp, (1200, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let (left, right) = root.split_horizontally(600);
+        let max_step = train.iter().map(|p| p.0).fold(1.0, f64::max);
+        let ys = train
+            .iter()
+            .map(|p| p.1)
+            .chain(val.iter().map(|p| p.1))
+            .chain([refs.0, refs.1])
+            .filter(|x| x.is_finite());
+        let (lo, hi) = ys.fold((0f64, 1e-3f64), |(a, b), y| (a.min(y), b.max(y)));
+        let pad = 0.05 * (hi - lo).max(1e-3);
+        let mut c = line_chart(
+            &left,
+            "episode reward (thick: val; dashed: random, shortest)",
+            0f64..max_step,
+            (lo - pad)..(hi + pad),
+            "update",
+            out,
+        )?;
+        c.draw_series(LineSeries::new(
+            train.iter().map(|p| (p.0, p.1)),
+            EASY.mix(0.4).stroke_width(1),
+        ))
+        .map_err(|e| err(e.to_string()))?;
+        c.draw_series(LineSeries::new(val.iter().copied(), EASY.stroke_width(3)))
             .map_err(|e| err(e.to_string()))?;
+        for (r, col) in [(refs.0, BLACK), (refs.1, HARD)] {
+            if r.is_finite() {
+                c.draw_series(DashedLineSeries::new(
+                    [(0.0, r), (max_step, r)],
+                    6,
+                    4,
+                    col.stroke_width(2),
+                ))
+                .map_err(|e| err(e.to_string()))?;
+            }
+        }
+
+        let mut c = line_chart(
+            &right,
+            "actions in training episodes",
+            0f64..max_step,
+            0f64..1f64,
+            "update",
+            out,
+        )?;
+        for (k, a) in evr_generator::actions::Action::ALL.iter().enumerate() {
+            let col = Palette99::pick(k).to_rgba();
+            c.draw_series(LineSeries::new(
+                train.iter().filter_map(|p| p.2.get(k).map(|f| (p.0, *f))),
+                col.stroke_width(2),
+            ))
+            .map_err(|e| err(e.to_string()))?
+            .label(a.name())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+        }
+        legend(&mut c, SeriesLabelPosition::UpperRight, out)?;
         root.present().map_err(|e| err(e.to_string()))?;
     }
     std::fs::rename(&tmp, out).map_err(|e| err(e.to_string()))

@@ -97,6 +97,46 @@ enum What {
         #[command(flatten)]
         render: super::render::RenderArgs,
     },
+    /// The stage-2 environment: episodes stepped together with live rendering, perception and
+    /// policy inference (random weights), timed per part.
+    Env {
+        /// Profile (name or path): without --data, the loader benchmark's scratch dataset of its
+        /// first --houses train houses (generated once).
+        #[arg(long, default_value = "ci")]
+        profile: String,
+        /// An existing dataset directory instead of the scratch one.
+        #[arg(long)]
+        data: Option<std::path::PathBuf>,
+        /// Train houses of the scratch dataset.
+        #[arg(long, default_value_t = 4)]
+        houses: usize,
+        /// Scratch folder (the dataset goes to <out>/<profile>).
+        #[arg(long, default_value = "/tmp/evr-bench-loader")]
+        out: std::path::PathBuf,
+        /// Perception config (default manifests/models/<profile>.json).
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Policy config (default manifests/policies/<profile>.json).
+        #[arg(long)]
+        policy_config: Option<std::path::PathBuf>,
+        /// Episodes stepped together (default: the policy config's envs).
+        #[arg(long)]
+        envs: Option<usize>,
+        /// Timed vectors of episodes (after as many warm-up ones).
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+        /// Render workers.
+        #[arg(long, default_value_t = 2)]
+        workers: usize,
+        /// libtorch threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// cpu, cuda or cuda:N.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        #[command(flatten)]
+        render: super::render::RenderArgs,
+    },
     /// Render spawn-like views of generated houses at the profile's size: RGB + ids + depth
     /// read back, plus the target's amodal mask on the canvas.
     Render {
@@ -179,6 +219,43 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
                 r["ratio_to_peer"] = (ours / peer.max(1e-9)).into();
             }
             println!("{r}");
+            Ok(())
+        }
+        What::Env {
+            profile,
+            data,
+            houses,
+            out,
+            config,
+            policy_config,
+            envs,
+            rounds,
+            workers,
+            threads,
+            device,
+            render,
+        } => {
+            let data = match data {
+                Some(d) => d,
+                None => scratch_dataset(&profile, houses, &out, &render, manifests)?,
+            };
+            let file = format!("{profile}.json");
+            let r = evr_trainer::bench::env_bench(&evr_trainer::bench::EnvBenchOptions {
+                data,
+                config: config.unwrap_or_else(|| manifests.join("models").join(&file)),
+                policy_config: policy_config
+                    .unwrap_or_else(|| manifests.join("policies").join(&file)),
+                envs,
+                rounds,
+                workers,
+                threads,
+                device,
+                renderer: render.options()?,
+            })?;
+            let mut v = serde_json::to_value(r)?;
+            v["bench"] = "env".into();
+            v["profile"] = profile.into();
+            println!("{v}");
             Ok(())
         }
         What::Render {

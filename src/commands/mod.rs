@@ -1,5 +1,6 @@
 //! One module per subcommand.
 pub mod bench;
+pub mod eval;
 pub mod generate;
 pub mod house;
 pub mod houses;
@@ -8,6 +9,7 @@ pub mod predict;
 pub mod profiles;
 pub mod render;
 pub mod reproduce;
+pub mod rollout;
 pub mod stats;
 pub mod train;
 pub mod verify;

@@ -1,14 +1,17 @@
-//! `evr train`: perception stages 1 and 3 (Temporal Mask R-CNN from the shards). Ends with one
-//! JSON line (run dir, best epoch, val metrics, the copy baselines, seconds) on stdout.
+//! `evr train`: perception stages 1 and 3 (Temporal Mask R-CNN from the shards) and stage 2
+//! (the policy, REINFORCE against the live renderer). Ends with one JSON line on stdout: run
+//! dir, best epoch or update, val metrics or rewards with their references, seconds.
 use anyhow::{Context, Result, bail};
+use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
 use evr_trainer::train::{self, Stage, TrainOptions};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `evr train`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// 1: perception on passive or shortest paths; 3: fine-tuning on active paths.
+    /// 1: perception on passive or shortest paths; 2: the policy (needs --perception);
+    /// 3: perception fine-tuning on active paths.
     #[arg(long, default_value_t = 1)]
     pub stage: u8,
     /// Which episodes: passive (frame 0 only), shortest, random or active.
@@ -20,9 +23,21 @@ pub struct Args {
     /// Directory with the val split (default: --data).
     #[arg(long)]
     pub val_data: Option<PathBuf>,
-    /// Model config (manifests/models/<name>.json).
-    #[arg(long, default_value = "manifests/models/ci.json")]
-    pub config: PathBuf,
+    /// Model config: manifests/models/<name>.json for stages 1 and 3 (default ci.json),
+    /// manifests/policies/<name>.json for stage 2 (default ci.json).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Stage 2: the frozen perception (a stage-1 run directory or checkpoint).
+    #[arg(long)]
+    pub perception: Option<PathBuf>,
+    /// Stage 2: render workers, each with its own device.
+    #[arg(long, default_value_t = 2)]
+    pub workers: usize,
+    /// Stage 2: policy updates (default: the config's).
+    #[arg(long)]
+    pub updates: Option<u64>,
+    #[command(flatten)]
+    pub render: super::render::RenderArgs,
     /// Run directory to create.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -54,7 +69,8 @@ pub struct Args {
     /// Validate on the first N val instances only.
     #[arg(long)]
     pub val_instances: Option<usize>,
-    /// Write the last checkpoint every N optimiser steps (and at each epoch end).
+    /// Write the last checkpoint every N optimiser steps (and at each epoch end; stage 2: N
+    /// updates).
     #[arg(long, default_value_t = 25)]
     pub checkpoint_every: u64,
     /// Stop with a checkpoint after N optimiser steps (resume later with --resume).
@@ -63,45 +79,86 @@ pub struct Args {
 }
 
 /// Runs the subcommand.
-pub fn run(a: Args) -> Result<()> {
+pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let progress = std::io::stderr().is_terminal();
-    let report = if let Some(dir) = &a.resume {
-        train::resume(dir, progress)?
-    } else {
-        let stage = Stage::from_number(a.stage)
-            .with_context(|| format!("--stage {}: want 1 or 3 (stage 2 is the policy)", a.stage))?;
-        let Some(data) = a.data.clone() else {
-            bail!("--data DIR is required (or --resume RUN)");
+    if let Some(dir) = &a.resume {
+        if reinforce::is_policy_run(dir) {
+            return finish_policy(reinforce::resume(dir, progress)?);
+        }
+        return finish(train::resume(dir, progress)?);
+    }
+    let Some(data) = a.data.clone() else {
+        bail!("--data DIR is required (or --resume RUN)");
+    };
+    let Some(out) = a.out.clone() else {
+        bail!("--out RUN is required (or --resume RUN)");
+    };
+    let seed = match a.seed {
+        Some(s) => s,
+        None => train::dataset_seed(&data)?,
+    };
+    if a.stage == 2 {
+        let Some(perception) = a.perception.clone() else {
+            bail!("--stage 2 needs --perception RUN (a stage-1 run directory or checkpoint)");
         };
-        let Some(out) = a.out.clone() else {
-            bail!("--out RUN is required (or --resume RUN)");
-        };
-        let seed = match a.seed {
-            Some(s) => s,
-            None => train::dataset_seed(&data)?,
-        };
-        let opts = TrainOptions {
-            stage,
-            paths: a.paths.clone(),
-            val_data: a.val_data.clone().unwrap_or_else(|| data.clone()),
+        let opts = PolicyTrainOptions {
+            perception,
             data,
-            config: a.config.clone(),
+            config: a
+                .config
+                .clone()
+                .unwrap_or_else(|| manifests.join("policies").join("ci.json")),
             out,
-            from: a.from.clone(),
-            weights: a.weights.clone(),
             device: a.device.clone(),
             threads: a.threads,
+            workers: a.workers,
+            backend: a.render.backend.clone(),
+            adapter: a.render.adapter.clone(),
             seed,
-            epochs: a.epochs,
+            updates: a.updates,
             train_instances: a.train_instances,
             val_instances: a.val_instances,
             checkpoint_every: a.checkpoint_every,
             stop_after: a.stop_after,
         };
-        train::train(&opts, progress)?
+        return finish_policy(reinforce::train(&opts, progress)?);
+    }
+    let stage = Stage::from_number(a.stage)
+        .with_context(|| format!("--stage {}: want 1, 2 or 3", a.stage))?;
+    let opts = TrainOptions {
+        stage,
+        paths: a.paths.clone(),
+        val_data: a.val_data.clone().unwrap_or_else(|| data.clone()),
+        data,
+        config: a
+            .config
+            .clone()
+            .unwrap_or_else(|| manifests.join("models").join("ci.json")),
+        out,
+        from: a.from.clone(),
+        weights: a.weights.clone(),
+        device: a.device.clone(),
+        threads: a.threads,
+        seed,
+        epochs: a.epochs,
+        train_instances: a.train_instances,
+        val_instances: a.val_instances,
+        checkpoint_every: a.checkpoint_every,
+        stop_after: a.stop_after,
     };
+    finish(train::train(&opts, progress)?)
+}
+
+fn finish(report: train::TrainReport) -> Result<()> {
     let curves = report.run_dir.join("curves.png");
     evr_evaluator::figures::training_curves(&report.run_dir.join("metrics.jsonl"), &curves)?;
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
+
+fn finish_policy(report: reinforce::PolicyTrainReport) -> Result<()> {
+    let curves = report.run_dir.join("curves.png");
+    evr_evaluator::figures::policy_curves(&report.run_dir.join("metrics.jsonl"), &curves)?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }

@@ -143,3 +143,134 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
         overhead_fraction: load_s / pre_s - 1.0,
     })
 }
+
+/// What `evr bench env` measures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvBenchOptions {
+    /// Dataset directory (its train instances are the episodes).
+    pub data: PathBuf,
+    /// Perception model config (randomly initialised: speed does not depend on the weights).
+    pub config: PathBuf,
+    /// Policy config (randomly initialised).
+    pub policy_config: PathBuf,
+    /// Episodes stepped together (default: the policy config's `envs`).
+    pub envs: Option<usize>,
+    /// Vectors of episodes run after one warm-up vector.
+    pub rounds: usize,
+    /// Render workers.
+    pub workers: usize,
+    /// libtorch threads.
+    pub threads: usize,
+    /// `cpu` or `cuda`.
+    pub device: String,
+    /// Adapter selection.
+    pub renderer: evr_generator::render::RendererOptions,
+}
+
+/// The measurements (the JSON line of `evr bench env`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnvBench {
+    /// Episodes stepped together.
+    pub envs: usize,
+    /// Render workers.
+    pub workers: usize,
+    /// Environment steps (one action of one episode, with its frame rendered, the perception
+    /// updated and scored, and the policy's next action) per second of wall time.
+    pub steps_per_second: f64,
+    /// Rendering, ms per frame (wall, all workers).
+    pub render_ms: f64,
+    /// Perception inference and scoring, ms per frame.
+    pub perception_ms: f64,
+    /// Policy forward, ms per step.
+    pub policy_ms: f64,
+    /// Steps timed.
+    pub steps: u64,
+    /// Frame size rendered.
+    pub width: u32,
+    /// Frame size rendered.
+    pub height: u32,
+}
+
+/// Runs `rounds` vectors of sampled-policy episodes (after one warm-up) and times the parts.
+pub fn env_bench(o: &EnvBenchOptions) -> Result<EnvBench> {
+    use crate::policy::config::PolicyConfig;
+    use crate::policy::env::{EnvOptions, VecEnv};
+    use crate::policy::net::PolicyNet;
+    use crate::policy::{Chooser, play};
+    use evr_generator::rng::Rng;
+    let device = parse_device(&o.device)?;
+    if o.threads > 0 {
+        tch::set_num_threads(o.threads as i32);
+    }
+    let cfg = ModelConfig::load(&o.config)?;
+    let pcfg = PolicyConfig::load(&o.policy_config)?;
+    let (manifest, instances) = crate::data::read_instances(&o.data, Split::Train)?;
+    let envs = o.envs.unwrap_or(pcfg.training.envs).max(1);
+    if instances.len() < envs {
+        return Err(Error::Data {
+            path: o.data.clone(),
+            message: format!(
+                "{} train instances, fewer than {envs} envs",
+                instances.len()
+            ),
+        });
+    }
+    tch::manual_seed(0);
+    let vs = nn::VarStore::new(device);
+    let perception = TemporalMaskRcnn::new(&vs, &cfg)?;
+    let pvs = nn::VarStore::new(device);
+    let net = PolicyNet::new(&pvs, &pcfg)?;
+    let canvas = evr_generator::canvas::Canvas::of(&manifest.profile.camera);
+    let mut env = VecEnv::new(
+        EnvOptions {
+            profile: manifest.profile,
+            workers: o.workers,
+            renderer: o.renderer.clone(),
+            device,
+            policy_input: pcfg.input,
+            reward: pcfg.reward,
+        },
+        perception,
+    )?;
+    let vector = |r: usize| -> Vec<_> {
+        (0..envs)
+            .map(|k| instances[(r * envs + k) % instances.len()].clone())
+            .collect()
+    };
+    let mut rng = Rng::derived(0, "bench-env", 0);
+    let mut rounds = |env: &mut VecEnv| -> Result<f64> {
+        let mut policy_s = 0.0;
+        for r in 0..o.rounds.max(1) {
+            let played = play(
+                env,
+                Some(&net),
+                &vector(r),
+                Chooser::Sample(&mut rng),
+                false,
+                device,
+            )?;
+            policy_s += played.policy_s;
+        }
+        Ok(policy_s)
+    };
+    // Warm-up: houses generated and uploaded, libtorch's first passes.
+    rounds(&mut env)?;
+    let before = env.timing();
+    let t = Instant::now();
+    let policy_s = rounds(&mut env)?;
+    let wall = t.elapsed().as_secs_f64();
+    let after = env.timing();
+    let frames = (after.frames - before.frames).max(1) as f64;
+    let steps = (o.rounds.max(1) * envs * env.steps()) as u64;
+    Ok(EnvBench {
+        envs,
+        workers: o.workers,
+        steps_per_second: steps as f64 / wall,
+        render_ms: (after.render_s - before.render_s) * 1e3 / frames,
+        perception_ms: (after.perception_s - before.perception_s) * 1e3 / frames,
+        policy_ms: policy_s * 1e3 / steps.max(1) as f64,
+        steps,
+        width: canvas.width,
+        height: canvas.height,
+    })
+}

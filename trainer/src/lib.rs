@@ -5,6 +5,7 @@ pub mod bench;
 pub mod data;
 pub mod device;
 pub mod model;
+pub mod policy;
 pub mod predict;
 pub mod train;
 

@@ -73,6 +73,23 @@ pub struct Manifest {
     pub profile: Profile,
     /// Every shard file, sorted by name.
     pub files: Vec<FileEntry>,
+    /// Set on a rollout directory (`evr rollout`): the policy whose active paths it holds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollout: Option<RolloutInfo>,
+}
+
+/// Where a rollout directory's active paths come from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RolloutInfo {
+    /// The policy checkpoint, as given on the command line.
+    pub policy: String,
+    /// sha256 of the policy checkpoint file, lower-case hex.
+    pub policy_sha256: String,
+    /// sha256 of the source dataset's `dataset.json`.
+    pub source_manifest_sha256: String,
+    /// How actions were chosen (`greedy`: the most probable action at every step).
+    pub actions: String,
 }
 
 impl Manifest {
@@ -84,6 +101,7 @@ impl Manifest {
             seed: profile.seed,
             profile: profile.clone(),
             files: Vec::new(),
+            rollout: None,
         }
     }
 
@@ -166,6 +184,7 @@ impl Manifest {
                 || p.generator_version != first.generator_version
                 || p.seed != first.seed
                 || p.profile != first.profile
+                || p.rollout != first.rollout
             {
                 return Err(Error::invalid(
                     "manifest merge",

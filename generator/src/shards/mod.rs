@@ -11,7 +11,7 @@ pub mod synth;
 pub mod verify;
 pub mod write;
 
-pub use manifest::{FileEntry, MANIFEST_FILE, Manifest, TableKind};
+pub use manifest::{FileEntry, MANIFEST_FILE, Manifest, RolloutInfo, TableKind};
 pub use read::{FileInfo, ShardReader, read_file, read_file_info};
 pub use rle::Rle;
 pub use schema::{

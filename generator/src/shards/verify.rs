@@ -336,6 +336,7 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
     let m = Manifest::load_dir(dir)?;
     m.verify_files(dir)?;
     let p = &m.profile;
+    let rollout = m.rollout.is_some();
     let mut s = DatasetSummary {
         files: m.files.len(),
         ..Default::default()
@@ -380,8 +381,15 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
                     return Err(err(format!("unknown instance {}", rec.instance_id)));
                 };
                 check_episode_against_instance(rec, inst).map_err(err)?;
-                if rec.path_kind == PathKind::Random {
-                    *randoms += 1;
+                match (rollout, rec.path_kind) {
+                    (false, PathKind::Random) | (true, PathKind::Active) => *randoms += 1,
+                    (true, kind) => {
+                        return Err(err(format!(
+                            "{} episode in a rollout directory (only active paths)",
+                            kind.name()
+                        )));
+                    }
+                    (false, _) => {}
                 }
                 s.episodes += 1;
                 s.frames += rec.frames.len() as u64;
@@ -395,15 +403,19 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
     if has_episodes {
         let mut ids: Vec<_> = instances.iter().collect();
         ids.sort_by(|a, b| a.0.cmp(b.0));
-        for (id, (inst, randoms)) in ids {
-            if *randoms != inst.random_paths {
+        for (id, (inst, counted)) in ids {
+            // A dataset stores `random_paths` random episodes per instance; a rollout
+            // directory exactly one active episode.
+            let (want, what) = if rollout {
+                (1, "active")
+            } else {
+                (inst.random_paths, "random")
+            };
+            if *counted != want {
                 return Err(Error::shard(
                     dir,
                     None,
-                    format!(
-                        "{id}: {randoms} random episodes, instance says {}",
-                        inst.random_paths
-                    ),
+                    format!("{id}: {counted} {what} episodes, expected {want}"),
                 ));
             }
         }

@@ -78,27 +78,34 @@ fn data_err(path: &Path, message: impl Into<String>) -> Error {
     }
 }
 
+/// The manifest of the dataset in `dir` and the instance rows of `split`, in table order.
+pub fn read_instances(dir: &Path, split: Split) -> Result<(Manifest, Vec<InstanceRecord>)> {
+    let manifest = Manifest::load_dir(dir)?;
+    let mut rows = Vec::new();
+    for f in manifest.files_of(TableKind::Instances, split) {
+        rows.extend(read_file::<InstanceRecord>(&dir.join(&f.name))?);
+    }
+    Ok((manifest, rows))
+}
+
 impl EpisodeIndex {
     /// Indexes `split` of the dataset in `dir` for `view`. Every listed file must exist and
     /// match its manifest entry's row count; an episode whose instance is missing from the
     /// instance table, or a view with no episodes, is an error naming the file.
     pub fn open(dir: &Path, split: Split, view: View) -> Result<EpisodeIndex> {
-        let manifest = Manifest::load_dir(dir)?;
+        let (manifest, records) = read_instances(dir, split)?;
         let profile = &manifest.profile;
         let canvas = Canvas::of(&profile.camera);
         let steps = profile.nav.steps;
-
-        let mut instances = Vec::new();
-        for f in manifest.files_of(TableKind::Instances, split) {
-            for r in read_file::<InstanceRecord>(&dir.join(&f.name))? {
-                instances.push(InstanceInfo {
-                    instance_id: r.instance_id,
-                    category: r.category,
-                    difficulty: r.difficulty,
-                    visibility: r.visibility,
-                });
-            }
-        }
+        let instances: Vec<InstanceInfo> = records
+            .into_iter()
+            .map(|r| InstanceInfo {
+                instance_id: r.instance_id,
+                category: r.category,
+                difficulty: r.difficulty,
+                visibility: r.visibility,
+            })
+            .collect();
         let by_id: HashMap<&str, usize> = instances
             .iter()
             .enumerate()

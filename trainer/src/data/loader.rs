@@ -118,25 +118,31 @@ impl Batch {
         self.meta.is_empty()
     }
 
-    /// The model's input: [B,S,3,h,w] float in [0,1] on `device`, resized (bilinear with
-    /// antialiasing, as torchvision's `resize`) when the model's input size differs from the
-    /// shards' images; converted after the transfer, so only u8 crosses to a GPU.
+    /// The model's input: [B,S,3,h,w] float in [0,1] on `device` ([`frames_to_input`]).
     pub fn input_frames(&self, input: &InputConfig, device: Device) -> Result<Tensor> {
         let s = self.frames.size();
-        let (b, steps, h, w) = (s[0], s[1], s[2], s[3]);
-        let x = self
-            .frames
-            .to_device(device)
-            .permute([0, 1, 4, 2, 3])
-            .to_kind(Kind::Float)
-            / 255.0;
-        if (h, w) == (input.height, input.width) {
-            return Ok(x.contiguous());
-        }
-        Ok(x.reshape([b * steps, 3, h, w])
-            .f_internal_upsample_bilinear2d_aa([input.height, input.width], false, None, None)?
-            .view([b, steps, 3, input.height, input.width]))
+        let (b, steps) = (s[0], s[1]);
+        let flat = self.frames.view([b * steps, s[2], s[3], s[4]]);
+        Ok(frames_to_input(&flat, input, device)?.view([b, steps, 3, input.height, input.width]))
     }
+}
+
+/// RGB frames [N,H,W,3] u8 → [N,3,h,w] float in [0,1] on `device`, resized (bilinear with
+/// antialiasing, as torchvision's `resize`) when `input` differs from H×W; converted after the
+/// transfer, so only u8 crosses to a GPU. The loader and the live environment both use it, so
+/// the perception sees rendered frames exactly as it saw stored ones in training.
+pub fn frames_to_input(frames: &Tensor, input: &InputConfig, device: Device) -> Result<Tensor> {
+    let s = frames.size();
+    let (h, w) = (s[1], s[2]);
+    let x = frames
+        .to_device(device)
+        .permute([0, 3, 1, 2])
+        .to_kind(Kind::Float)
+        / 255.0;
+    if (h, w) == (input.height, input.width) {
+        return Ok(x.contiguous());
+    }
+    Ok(x.f_internal_upsample_bilinear2d_aa([input.height, input.width], false, None, None)?)
 }
 
 /// The batcher over one index.

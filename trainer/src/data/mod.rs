@@ -5,8 +5,9 @@
 pub mod index;
 pub mod loader;
 
+pub use index::read_instances;
 pub use index::{EpisodeIndex, EpisodeRef, InstanceInfo};
-pub use loader::{Batch, Batches, Loader, LoaderConfig, SampleMeta};
+pub use loader::{Batch, Batches, Loader, LoaderConfig, SampleMeta, frames_to_input};
 
 use evr_generator::shards::PathKind;
 

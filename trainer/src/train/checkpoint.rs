@@ -1,12 +1,13 @@
 //! Checkpoints: one safetensors file per checkpoint holding the model's variables
-//! (`model.<name>`, BatchNorm statistics included), the SGD momentum buffers
-//! (`sgd.momentum.<name>`) and the position in training (`state.*` scalars). Written to a
+//! (`model.<name>`, BatchNorm statistics included), the optimiser's buffers (SGD momentum
+//! `sgd.momentum.<name>`, RMSProp `rmsprop.square_avg.<name>`, …) and the position in training
+//! (`state.*` scalars). Written to a
 //! `.tmp` file and renamed, so a kill leaves the previous checkpoint intact.
 //!
-//! No random-number state is stored because training draws none: the loader's order is a
-//! function of (seed, epoch), the model is initialised once from the seed, and the model has
-//! no dropout. The position (epoch, batch) is therefore all a resumed run needs.
-use super::sgd::Sgd;
+//! No random-number state is stored because training draws none from a stream that outlives a
+//! step: the loader's order is a function of (seed, epoch), stage 2 draws its actions from a
+//! stream derived from (seed, update), the models are initialised once from the seed, and they
+//! have no dropout. The position is therefore all a resumed run needs.
 use crate::{Error, Result};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -40,12 +41,27 @@ impl Position {
     };
 }
 
+/// An optimiser whose buffers a checkpoint stores (every name starts with [`Self::prefix`]).
+pub trait OptimizerState {
+    /// The prefix of the optimiser's tensor names, e.g. `sgd.`.
+    fn prefix(&self) -> &'static str;
+    /// The buffers, named.
+    fn state(&self) -> Vec<(String, Tensor)>;
+    /// Restores the buffers from tensors named as [`Self::state`] names them.
+    fn load_state(&mut self, tensors: &HashMap<String, Tensor>) -> Result<()>;
+}
+
 fn ckpt_err(path: &Path, message: impl std::fmt::Display) -> Error {
     Error::Checkpoint(format!("{}: {message}", path.display()))
 }
 
 /// Writes the model, the optimiser (if any) and the position to `path` atomically.
-pub fn save(path: &Path, vs: &nn::VarStore, sgd: Option<&Sgd>, pos: &Position) -> Result<()> {
+pub fn save(
+    path: &Path,
+    vs: &nn::VarStore,
+    optim: Option<&dyn OptimizerState>,
+    pos: &Position,
+) -> Result<()> {
     let mut named: Vec<(String, Tensor)> = vs
         .variables()
         .into_iter()
@@ -56,7 +72,7 @@ pub fn save(path: &Path, vs: &nn::VarStore, sgd: Option<&Sgd>, pos: &Position) -
             )
         })
         .collect();
-    if let Some(s) = sgd {
+    if let Some(s) = optim {
         named.extend(
             s.state()
                 .into_iter()
@@ -93,8 +109,12 @@ fn read(path: &Path) -> Result<HashMap<String, Tensor>> {
 }
 
 /// Loads the model variables of `path` into `vs` (every variable must be present with its
-/// shape) and returns the stored position; restores `sgd`'s buffers when given.
-pub fn load(path: &Path, vs: &nn::VarStore, sgd: Option<&mut Sgd>) -> Result<Position> {
+/// shape) and returns the stored position; restores the optimiser's buffers when given.
+pub fn load(
+    path: &Path,
+    vs: &nn::VarStore,
+    optim: Option<&mut dyn OptimizerState>,
+) -> Result<Position> {
     let t = read(path)?;
     let _guard = tch::no_grad_guard();
     for (name, mut var) in vs.variables() {
@@ -114,10 +134,11 @@ pub fn load(path: &Path, vs: &nn::VarStore, sgd: Option<&mut Sgd>) -> Result<Pos
         }
         var.copy_(&src.to_kind(var.kind()).to_device(var.device()));
     }
-    if let Some(s) = sgd {
+    if let Some(s) = optim {
+        let prefix = s.prefix();
         let moved: HashMap<String, Tensor> = t
             .iter()
-            .filter(|(k, _)| k.starts_with(super::sgd::MOMENTUM_PREFIX))
+            .filter(|(k, _)| k.starts_with(prefix))
             .map(|(k, v)| (k.clone(), v.shallow_clone()))
             .collect();
         s.load_state(&moved).map_err(|e| ckpt_err(path, e))?;

@@ -8,6 +8,7 @@
 //! the momentum buffers are in the checkpoint, and nothing else is random.
 
 pub mod checkpoint;
+pub mod rmsprop;
 pub mod sgd;
 pub mod validate;
 
@@ -170,6 +171,29 @@ pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
         })
 }
 
+/// Name of the file a finished run's report is written to (what `evr reproduce` checks).
+pub const REPORT_FILE: &str = "report.json";
+
+/// Writes a finished run's report to `RUN/report.json` and hands it back.
+pub(crate) fn write_report<R: Serialize + Finished>(dir: &Path, report: R) -> Result<R> {
+    if report.finished() {
+        write_json(&dir.join(REPORT_FILE), &report)?;
+    }
+    Ok(report)
+}
+
+/// Whether a run's report says it ran to the end.
+pub(crate) trait Finished {
+    /// True when every epoch or update ran.
+    fn finished(&self) -> bool;
+}
+
+impl Finished for TrainReport {
+    fn finished(&self) -> bool {
+        self.finished
+    }
+}
+
 /// Starts a run in `opts.out` (which must not hold one already).
 pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
     if opts.out.join("run.json").exists() {
@@ -185,7 +209,8 @@ pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
     let cfg = ModelConfig::load(&opts.config)?;
     write_json(&opts.out.join("config.json"), &cfg)?;
     write_json(&opts.out.join("run.json"), opts)?;
-    run(opts, cfg, false, progress)
+    let report = run(opts, cfg, false, progress)?;
+    write_report(&opts.out, report)
 }
 
 /// Continues the run in `dir` from its last checkpoint (or starts it if it has none yet).
@@ -201,7 +226,8 @@ pub fn resume(dir: &Path, progress: bool) -> Result<TrainReport> {
     })?;
     let cfg = ModelConfig::load(dir.join("config.json"))?;
     let has_ckpt = dir.join("checkpoints").join("last.safetensors").is_file();
-    run(&opts, cfg, has_ckpt, progress)
+    let report = run(&opts, cfg, has_ckpt, progress)?;
+    write_report(dir, report)
 }
 
 /// The seed of a dataset directory's profile (the default seed of a run).
@@ -452,7 +478,8 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
     })
 }
 
-fn progress_bar(show: bool, total: u64, done: u64) -> indicatif::ProgressBar {
+/// A progress bar with ETA on stderr (hidden when `show` is false).
+pub(crate) fn progress_bar(show: bool, total: u64, done: u64) -> indicatif::ProgressBar {
     if !show {
         return indicatif::ProgressBar::hidden();
     }

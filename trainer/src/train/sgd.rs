@@ -89,9 +89,15 @@ impl Sgd {
             let _ = p.var.g_sub_(&(&p.momentum * lr));
         }
     }
+}
+
+impl super::checkpoint::OptimizerState for Sgd {
+    fn prefix(&self) -> &'static str {
+        MOMENTUM_PREFIX
+    }
 
     /// The momentum buffers, named `sgd.momentum.<variable>`.
-    pub fn state(&self) -> Vec<(String, Tensor)> {
+    fn state(&self) -> Vec<(String, Tensor)> {
         self.params
             .iter()
             .map(|p| {
@@ -103,9 +109,9 @@ impl Sgd {
             .collect()
     }
 
-    /// Restores the buffers from `tensors` (as [`Sgd::state`] names them); every buffer must be
+    /// Restores the buffers from `tensors` (as `state` names them); every buffer must be
     /// there with its variable's shape.
-    pub fn load_state(&mut self, tensors: &HashMap<String, Tensor>) -> Result<()> {
+    fn load_state(&mut self, tensors: &HashMap<String, Tensor>) -> Result<()> {
         let _guard = tch::no_grad_guard();
         for p in &mut self.params {
             let key = format!("{MOMENTUM_PREFIX}{}", p.name);
@@ -129,6 +135,7 @@ impl Sgd {
 mod tests {
     use super::*;
     use crate::model::config::ModelConfig;
+    use crate::train::checkpoint::OptimizerState;
     use tch::{Device, Kind};
 
     #[test]

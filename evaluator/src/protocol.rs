@@ -1,0 +1,762 @@
+//! The paper's Table 1 protocol (SPEC §8): named rows (training / test paths), each a scored
+//! predictions table; an instance's score at step t is the mean over its episodes in the table
+//! (RP: its random paths), a row's value is the mean over instances, for all / easy / hard and
+//! per category, with bootstrap intervals over instances and paired differences between rows.
+use crate::bootstrap::{Bootstrap, Estimate, mean_ci, paired_ci};
+use crate::error::{Error, Result};
+use crate::metrics::Scores;
+use crate::predictions::{ScoredStep, SplitTruth};
+use evr_generator::categories::Category;
+use evr_generator::profile::Split;
+use evr_generator::shards::{Difficulty, PathKind, PredictionRecord};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// A row of Table 1: the moving paths the perception model was trained and tested on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum RowName {
+    /// Passive / Passive.
+    PpPp,
+    /// ShortestPath / Passive.
+    SpPp,
+    /// ShortestPath / Passive* (frame 0 replicated along the path).
+    SpPpStar,
+    /// ShortestPath / RandomPath (mean over the random paths).
+    SpRp,
+    /// ShortestPath / ShortestPath.
+    SpSp,
+    /// ShortestPath / ActivePath.
+    SpAp,
+    /// ActivePath / ActivePath.
+    ApAp,
+}
+
+impl RowName {
+    /// Every row in the paper's order.
+    pub const ALL: [RowName; 7] = [
+        RowName::PpPp,
+        RowName::SpPp,
+        RowName::SpPpStar,
+        RowName::SpRp,
+        RowName::SpSp,
+        RowName::SpAp,
+        RowName::ApAp,
+    ];
+
+    /// Short name, as in `rows.json`: `SP/PP*`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RowName::PpPp => "PP/PP",
+            RowName::SpPp => "SP/PP",
+            RowName::SpPpStar => "SP/PP*",
+            RowName::SpRp => "SP/RP",
+            RowName::SpSp => "SP/SP",
+            RowName::SpAp => "SP/AP",
+            RowName::ApAp => "AP/AP",
+        }
+    }
+
+    /// Parses a short name.
+    pub fn from_name(s: &str) -> Option<RowName> {
+        Self::ALL.into_iter().find(|r| r.name() == s)
+    }
+
+    /// The training path as the paper writes it.
+    pub fn train(self) -> &'static str {
+        match self {
+            RowName::PpPp => "Passive",
+            RowName::ApAp => "ActivePath",
+            _ => "ShortestPath",
+        }
+    }
+
+    /// The test path as the paper writes it.
+    pub fn test(self) -> &'static str {
+        match self {
+            RowName::PpPp | RowName::SpPp => "Passive",
+            RowName::SpPpStar => "Passive*",
+            RowName::SpRp => "RandomPath",
+            RowName::SpSp => "ShortestPath",
+            RowName::SpAp | RowName::ApAp => "ActivePath",
+        }
+    }
+
+    /// The stored path kind the row's predictions must come from.
+    pub fn test_kind(self) -> PathKind {
+        match self {
+            RowName::SpRp => PathKind::Random,
+            RowName::SpAp | RowName::ApAp => PathKind::Active,
+            _ => PathKind::Shortest,
+        }
+    }
+
+    /// Whether the model saw frame 0 repeated (the PP* view).
+    pub fn replicated(self) -> bool {
+        self == RowName::SpPpStar
+    }
+
+    /// A passive test without replication sees one frame: only step 0 exists, and it is the
+    /// row's prediction at every step (an agent that does not move learns nothing more).
+    pub fn single_frame(self) -> bool {
+        matches!(self, RowName::PpPp | RowName::SpPp)
+    }
+
+    /// Whether the agent moves at test time (the paper's lower block of rows).
+    pub fn moves(self) -> bool {
+        matches!(
+            self,
+            RowName::SpRp | RowName::SpSp | RowName::SpAp | RowName::ApAp
+        )
+    }
+}
+
+/// The paper's four metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Metric {
+    /// Clss-Acc.
+    ClassAcc,
+    /// ABox-IoU.
+    BoxIou,
+    /// AMask-IoU.
+    MaskIou,
+    /// AMask-Occ-IoU.
+    OccIou,
+}
+
+impl Metric {
+    /// Every metric in Table 1's order.
+    pub const ALL: [Metric; 4] = [
+        Metric::ClassAcc,
+        Metric::BoxIou,
+        Metric::MaskIou,
+        Metric::OccIou,
+    ];
+
+    /// Position in [`Metric::ALL`] (and in [`InstanceScore::values`]).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Key in JSON and CSV.
+    pub fn key(self) -> &'static str {
+        match self {
+            Metric::ClassAcc => "class_acc",
+            Metric::BoxIou => "box_iou",
+            Metric::MaskIou => "mask_iou",
+            Metric::OccIou => "occ_iou",
+        }
+    }
+
+    /// The paper's column header.
+    pub fn label(self) -> &'static str {
+        match self {
+            Metric::ClassAcc => "Clss-Acc",
+            Metric::BoxIou => "ABox-IoU",
+            Metric::MaskIou => "AMask-IoU",
+            Metric::OccIou => "AMask-Occ-IoU",
+        }
+    }
+
+    /// This metric of one prediction; None for AMask-Occ-IoU without occluded pixels.
+    pub fn of(self, s: &Scores) -> Option<f64> {
+        match self {
+            Metric::ClassAcc => Some(s.class_hit.into()),
+            Metric::BoxIou => Some(s.box_iou.into()),
+            Metric::MaskIou => Some(s.mask_iou.into()),
+            Metric::OccIou => s.occ_iou.map(f64::from),
+        }
+    }
+}
+
+/// A set of instances a metric is averaged over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Group {
+    /// Every instance.
+    All,
+    /// Easy instances.
+    Easy,
+    /// Hard instances.
+    Hard,
+    /// Instances of one category.
+    Category(Category),
+}
+
+impl Group {
+    /// Table 1's groups.
+    pub const TABLE: [Group; 3] = [Group::All, Group::Easy, Group::Hard];
+
+    /// The per-category groups in label order.
+    pub fn categories() -> impl Iterator<Item = Group> {
+        Category::ALL.into_iter().map(Group::Category)
+    }
+
+    /// Table 1's groups, then the categories.
+    pub fn every() -> impl Iterator<Item = Group> {
+        Self::TABLE.into_iter().chain(Self::categories())
+    }
+
+    /// Name in JSON, CSV and tables: `all`, `easy`, `hard`, `bed`, ….
+    pub fn name(self) -> &'static str {
+        match self {
+            Group::All => "all",
+            Group::Easy => "easy",
+            Group::Hard => "hard",
+            Group::Category(c) => c.name(),
+        }
+    }
+
+    /// Whether an instance belongs to the group.
+    pub fn contains(self, s: &InstanceScore) -> bool {
+        match self {
+            Group::All => true,
+            Group::Easy => s.difficulty == Difficulty::Easy,
+            Group::Hard => s.difficulty == Difficulty::Hard,
+            Group::Category(c) => s.category == c,
+        }
+    }
+}
+
+/// One instance's score at one step: each metric's mean over the instance's episodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InstanceScore {
+    /// Target category.
+    pub category: Category,
+    /// Easy or hard.
+    pub difficulty: Difficulty,
+    /// By [`Metric::ALL`] order; AMask-Occ-IoU is None without occluded pixels.
+    pub values: [Option<f64>; 4],
+}
+
+/// Instance scores of one row at one step, by instance id.
+pub type StepScores = BTreeMap<String, InstanceScore>;
+
+/// A row's scored table, checked against the row and the dataset, as instance scores.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowScores {
+    /// The row.
+    pub row: RowName,
+    /// Its predictions file.
+    pub predictions: PathBuf,
+    /// Episodes in the table.
+    pub episodes: usize,
+    /// Instance scores at steps 0..=T.
+    pub steps: Vec<StepScores>,
+}
+
+/// Checks that a predictions table holds the row's view: the path kind and the PP* switch.
+pub fn check_view(row: RowName, path: &Path, records: &[PredictionRecord]) -> Result<()> {
+    if records.is_empty() {
+        return Err(Error::Predictions {
+            path: path.to_path_buf(),
+            row: None,
+            message: format!("no predictions (row {})", row.name()),
+        });
+    }
+    for (i, r) in records.iter().enumerate() {
+        let message = if r.path_kind != row.test_kind() {
+            format!(
+                "{} path, but row {} tests on {} paths",
+                r.path_kind.name(),
+                row.name(),
+                row.test_kind().name()
+            )
+        } else if r.replicated != row.replicated() {
+            format!(
+                "replicated = {}, but row {} wants {}",
+                r.replicated,
+                row.name(),
+                row.replicated()
+            )
+        } else {
+            continue;
+        };
+        return Err(Error::Predictions {
+            path: path.to_path_buf(),
+            row: Some(i),
+            message,
+        });
+    }
+    Ok(())
+}
+
+/// Reduces a scored table to instance scores at every step 0..=`last_step`, after checking
+/// that each instance has its episodes (RP: every random path of the instance, else exactly one)
+/// and each episode its steps (0..=T; step 0 for a single-frame row).
+pub fn row_scores(
+    row: RowName,
+    path: &Path,
+    scored: &[ScoredStep],
+    truth: &SplitTruth,
+    last_step: u32,
+) -> Result<RowScores> {
+    let perr = |message: String| Error::Predictions {
+        path: path.to_path_buf(),
+        row: None,
+        message,
+    };
+    // instance → episode (path index) → step → scores
+    let mut tree: BTreeMap<&str, BTreeMap<u32, BTreeMap<u32, &Scores>>> = BTreeMap::new();
+    for s in scored {
+        tree.entry(&s.instance_id)
+            .or_default()
+            .entry(s.path_index)
+            .or_default()
+            .insert(s.step, &s.scores);
+    }
+    let want_steps: BTreeSet<u32> = if row.single_frame() {
+        BTreeSet::from([0])
+    } else {
+        (0..=last_step).collect()
+    };
+    let mut steps = vec![StepScores::new(); last_step as usize + 1];
+    let mut episodes = 0;
+    for (id, eps) in &tree {
+        let it = truth
+            .instances
+            .get(*id)
+            .ok_or_else(|| perr(format!("instance {id} is not in the dataset")))?;
+        let want = if row == RowName::SpRp {
+            it.random_paths as usize
+        } else {
+            1
+        };
+        if eps.len() != want {
+            return Err(perr(format!(
+                "instance {id} has {} {} episodes, row {} wants {want}",
+                eps.len(),
+                row.test_kind().name(),
+                row.name()
+            )));
+        }
+        for (k, by_step) in eps {
+            let have: BTreeSet<u32> = by_step.keys().copied().collect();
+            if !want_steps.is_subset(&have) || (!row.single_frame() && have != want_steps) {
+                return Err(perr(format!(
+                    "episode {id} {}-{k} has steps {:?}, row {} wants {:?}",
+                    row.test_kind().name(),
+                    have,
+                    row.name(),
+                    want_steps
+                )));
+            }
+        }
+        episodes += eps.len();
+        for (t, out) in steps.iter_mut().enumerate() {
+            let at = if row.single_frame() { 0 } else { t as u32 };
+            let mut values = [None; 4];
+            for (m, v) in Metric::ALL.iter().zip(values.iter_mut()) {
+                let xs: Vec<f64> = eps.values().filter_map(|e| m.of(e[&at])).collect();
+                *v = (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64);
+            }
+            out.insert(
+                id.to_string(),
+                InstanceScore {
+                    category: it.category,
+                    difficulty: it.difficulty,
+                    values,
+                },
+            );
+        }
+    }
+    Ok(RowScores {
+        row,
+        predictions: path.to_path_buf(),
+        episodes,
+        steps,
+    })
+}
+
+/// The values of metric `m` over the instances of group `g` (instances where it is undefined
+/// left out).
+pub fn values(scores: &StepScores, m: Metric, g: Group) -> Vec<f64> {
+    scores
+        .values()
+        .filter(|s| g.contains(s))
+        .filter_map(|s| s.values[m.index()])
+        .collect()
+}
+
+/// One row of the evaluation: every metric over every group at the evaluated step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowResult {
+    /// The row.
+    pub row: RowName,
+    /// Its predictions file.
+    pub predictions: PathBuf,
+    /// Episodes scored.
+    pub episodes: usize,
+    /// Instances scored.
+    pub instances: usize,
+    /// Instances without occluded pixels, left out of AMask-Occ-IoU.
+    pub occ_excluded: usize,
+    /// Mean and interval per (metric, group); absent where the group has no instance.
+    pub cells: BTreeMap<(Metric, Group), Estimate>,
+    /// Means per step 0..=T for Table 1's groups (None where the group is empty).
+    pub per_step: BTreeMap<(Metric, Group), Vec<Option<f64>>>,
+}
+
+impl RowResult {
+    /// The mean of a cell, if any instance is in it.
+    pub fn mean(&self, m: Metric, g: Group) -> Option<f64> {
+        self.cells.get(&(m, g)).map(|e| e.mean)
+    }
+}
+
+fn mean(xs: &[f64]) -> Option<f64> {
+    (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+}
+
+/// Aggregates a row at `step` (bootstrap intervals for every cell) and its per-step means.
+pub fn aggregate(s: &RowScores, step: u32, b: &Bootstrap) -> RowResult {
+    let at = &s.steps[step as usize];
+    let mut cells = BTreeMap::new();
+    for m in Metric::ALL {
+        for g in Group::every() {
+            let label = format!("{} {} {}", s.row.name(), m.key(), g.name());
+            if let Some(e) = mean_ci(&values(at, m, g), b, &label) {
+                cells.insert((m, g), e);
+            }
+        }
+    }
+    let mut per_step = BTreeMap::new();
+    for m in Metric::ALL {
+        for g in Group::TABLE {
+            let curve = s.steps.iter().map(|t| mean(&values(t, m, g))).collect();
+            per_step.insert((m, g), curve);
+        }
+    }
+    RowResult {
+        row: s.row,
+        predictions: s.predictions.clone(),
+        episodes: s.episodes,
+        instances: at.len(),
+        occ_excluded: at
+            .values()
+            .filter(|x| x.values[Metric::OccIou.index()].is_none())
+            .count(),
+        cells,
+        per_step,
+    }
+}
+
+/// A paired difference `a − b` over the instances both rows scored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairResult {
+    /// Minuend row.
+    pub a: RowName,
+    /// Subtrahend row.
+    pub b: RowName,
+    /// Instances common to both rows.
+    pub instances: usize,
+    /// Mean difference and interval per (metric, Table 1 group).
+    pub cells: BTreeMap<(Metric, Group), Estimate>,
+}
+
+/// The paired difference of rows `a` and `b` at `step`.
+pub fn pair(a: &RowScores, b: &RowScores, step: u32, bs: &Bootstrap) -> PairResult {
+    let (sa, sb) = (&a.steps[step as usize], &b.steps[step as usize]);
+    let common: Vec<(&InstanceScore, &InstanceScore)> = sa
+        .iter()
+        .filter_map(|(id, x)| sb.get(id).map(|y| (x, y)))
+        .collect();
+    let mut cells = BTreeMap::new();
+    for m in Metric::ALL {
+        let i = m.index();
+        for g in Group::TABLE {
+            let pairs: Vec<(f64, f64)> = common
+                .iter()
+                .filter(|(x, _)| g.contains(x))
+                .filter_map(|(x, y)| Some((x.values[i]?, y.values[i]?)))
+                .collect();
+            let label = format!(
+                "{} - {} {} {}",
+                a.row.name(),
+                b.row.name(),
+                m.key(),
+                g.name()
+            );
+            if let Some(e) = paired_ci(&pairs, bs, &label) {
+                cells.insert((m, g), e);
+            }
+        }
+    }
+    PairResult {
+        a: a.row,
+        b: b.row,
+        instances: common.len(),
+        cells,
+    }
+}
+
+/// The differences computed when `rows.json` names none, each answering one of the paper's
+/// questions: more unlabeled data (SP/PP − PP/PP), recurrence alone (SP/PP* − SP/PP), moving at
+/// test (SP/SP − SP/PP), strategic moves (SP/SP − SP/RP, SP/AP − SP/RP), the learned policy
+/// against the oracle path (SP/AP − SP/SP), fine-tuning on active paths (AP/AP − SP/AP) and
+/// embodiment overall (AP/AP − PP/PP). Pairs with an absent row are skipped.
+pub const DEFAULT_PAIRS: [(RowName, RowName); 8] = [
+    (RowName::SpPp, RowName::PpPp),
+    (RowName::SpPpStar, RowName::SpPp),
+    (RowName::SpSp, RowName::SpPp),
+    (RowName::SpSp, RowName::SpRp),
+    (RowName::SpAp, RowName::SpRp),
+    (RowName::SpAp, RowName::SpSp),
+    (RowName::ApAp, RowName::SpAp),
+    (RowName::ApAp, RowName::PpPp),
+];
+
+/// Everything Table 1 and its companions show.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// Profile name of the dataset.
+    pub profile: String,
+    /// Split evaluated.
+    pub split: Split,
+    /// Dataset directory.
+    pub dataset: PathBuf,
+    /// sha256 of the dataset's `dataset.json`.
+    pub manifest_sha256: String,
+    /// The evaluated step t.
+    pub step: u32,
+    /// T, the last step of the episodes.
+    pub last_step: u32,
+    /// How intervals were drawn.
+    pub bootstrap: Bootstrap,
+    /// The rows present, in the paper's order.
+    pub rows: Vec<RowResult>,
+    /// Paired differences.
+    pub pairs: Vec<PairResult>,
+}
+
+impl Evaluation {
+    /// The result of a row, if present.
+    pub fn row(&self, r: RowName) -> Option<&RowResult> {
+        self.rows.iter().find(|x| x.row == r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predictions::InstanceTruth;
+    use evr_generator::bbox::PixelBox;
+    use evr_generator::canvas::Canvas;
+    use evr_generator::shards::Rle;
+
+    fn truth(ids: &[(&str, Category, Difficulty)]) -> SplitTruth {
+        let instances = ids
+            .iter()
+            .map(|&(id, category, difficulty)| {
+                let it = InstanceTruth {
+                    category,
+                    difficulty,
+                    random_paths: 2,
+                    amodal_box: PixelBox::EMPTY,
+                    amodal_mask: Rle::empty(1, 1),
+                    visible_mask: Rle::empty(1, 1),
+                };
+                (id.to_string(), it)
+            })
+            .collect();
+        SplitTruth {
+            dir: "d".into(),
+            split: Split::Test,
+            canvas: Canvas {
+                width: 1,
+                height: 1,
+                border: 0,
+            },
+            instances,
+        }
+    }
+
+    fn sc(class_hit: f32, iou: f32, occ: Option<f32>) -> Scores {
+        Scores {
+            class_hit,
+            box_iou: iou,
+            mask_iou: iou,
+            occ_iou: occ,
+        }
+    }
+
+    fn step(id: &str, kind: PathKind, k: u32, t: u32, s: Scores) -> ScoredStep {
+        ScoredStep {
+            instance_id: id.into(),
+            path_kind: kind,
+            path_index: k,
+            step: t,
+            scores: s,
+        }
+    }
+
+    /// Equal up to the f32 rounding of the scores.
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-6
+    }
+
+    #[test]
+    fn random_paths_are_averaged_before_instances() {
+        let t = truth(&[
+            ("a", Category::Bed, Difficulty::Easy),
+            ("b", Category::Sofa, Difficulty::Hard),
+        ]);
+        let r = PathKind::Random;
+        // a: class 1 and 0 → 0.5, IoU 0.2 and 0.4 → 0.3; b: class 1, IoU 0.9. Row: class
+        // 0.75, IoU 0.6 (easy = a, hard = b).
+        let scored = vec![
+            step("a", r, 0, 0, sc(1.0, 0.2, None)),
+            step("a", r, 1, 0, sc(0.0, 0.4, None)),
+            step("b", r, 0, 0, sc(1.0, 1.0, Some(0.5))),
+            step("b", r, 1, 0, sc(1.0, 0.8, Some(0.25))),
+        ];
+        let rs = row_scores(RowName::SpRp, Path::new("p"), &scored, &t, 0).unwrap();
+        assert_eq!(rs.episodes, 4);
+        let a = &rs.steps[0]["a"];
+        assert_eq!(a.values[0], Some(0.5));
+        assert!(close(a.values[1].unwrap(), 0.3));
+        assert_eq!(a.values[3], None, "no occluded pixels");
+        let res = aggregate(&rs, 0, &Bootstrap::default());
+        assert!(close(res.mean(Metric::ClassAcc, Group::All).unwrap(), 0.75));
+        assert!(close(res.mean(Metric::BoxIou, Group::All).unwrap(), 0.6));
+        assert!(close(res.mean(Metric::BoxIou, Group::Easy).unwrap(), 0.3));
+        assert!(close(res.mean(Metric::BoxIou, Group::Hard).unwrap(), 0.9));
+        assert!(close(
+            res.mean(Metric::BoxIou, Group::Category(Category::Sofa))
+                .unwrap(),
+            0.9
+        ));
+        assert_eq!(
+            res.mean(Metric::BoxIou, Group::Category(Category::Desk)),
+            None
+        );
+        // AMask-Occ-IoU leaves a out and counts it.
+        assert_eq!(res.occ_excluded, 1);
+        let occ = res.cells[&(Metric::OccIou, Group::All)];
+        assert_eq!(occ.n, 1);
+        assert!(close(occ.mean, 0.375));
+        assert_eq!(res.cells.get(&(Metric::OccIou, Group::Easy)), None);
+        assert_eq!(res.cells[&(Metric::ClassAcc, Group::All)].n, 2);
+    }
+
+    #[test]
+    fn unequal_path_counts_average_per_instance_not_per_episode() {
+        let mut t = truth(&[
+            ("a", Category::Bed, Difficulty::Easy),
+            ("b", Category::Bed, Difficulty::Easy),
+        ]);
+        t.instances.get_mut("a").unwrap().random_paths = 3;
+        t.instances.get_mut("b").unwrap().random_paths = 1;
+        let r = PathKind::Random;
+        let scored = vec![
+            step("a", r, 0, 0, sc(0.0, 0.0, None)),
+            step("a", r, 1, 0, sc(0.0, 0.0, None)),
+            step("a", r, 2, 0, sc(0.0, 0.0, None)),
+            step("b", r, 0, 0, sc(1.0, 1.0, None)),
+        ];
+        let rs = row_scores(RowName::SpRp, Path::new("p"), &scored, &t, 0).unwrap();
+        let res = aggregate(&rs, 0, &Bootstrap::default());
+        // Per instance: (0 + 1) / 2; per episode it would be 1/4.
+        assert!(close(res.mean(Metric::ClassAcc, Group::All).unwrap(), 0.5));
+    }
+
+    #[test]
+    fn steps_are_checked_and_single_frame_rows_hold_step_zero() {
+        let t = truth(&[("a", Category::Bed, Difficulty::Easy)]);
+        let s = PathKind::Shortest;
+        let pp = vec![step("a", s, 0, 0, sc(1.0, 0.5, None))];
+        let rs = row_scores(RowName::PpPp, Path::new("p"), &pp, &t, 2).unwrap();
+        assert_eq!(rs.steps.len(), 3);
+        assert_eq!(rs.steps[2]["a"].values[1], Some(0.5));
+        let res = aggregate(&rs, 2, &Bootstrap::default());
+        assert_eq!(
+            res.per_step[&(Metric::BoxIou, Group::All)],
+            vec![Some(0.5); 3]
+        );
+        assert_eq!(res.per_step[&(Metric::BoxIou, Group::Hard)], vec![None; 3]);
+        // A moving row needs every step 0..=T of every episode.
+        let e = row_scores(RowName::SpSp, Path::new("p.parquet"), &pp, &t, 2)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("p.parquet") && e.contains("steps {0}"), "{e}");
+        let sp: Vec<_> = (0..=2)
+            .map(|k| step("a", s, 0, k, sc(1.0, k as f32 / 2.0, None)))
+            .collect();
+        let rs = row_scores(RowName::SpSp, Path::new("p"), &sp, &t, 2).unwrap();
+        let res = aggregate(&rs, 1, &Bootstrap::default());
+        assert_eq!(res.mean(Metric::BoxIou, Group::All), Some(0.5));
+        assert_eq!(
+            res.per_step[&(Metric::BoxIou, Group::All)],
+            vec![Some(0.0), Some(0.5), Some(1.0)]
+        );
+        // Two shortest episodes of one instance, or a missing random path, are errors.
+        let mut two = sp.clone();
+        two.push(step("a", s, 1, 0, sc(1.0, 1.0, None)));
+        let e = row_scores(RowName::SpSp, Path::new("p"), &two, &t, 2).unwrap_err();
+        assert!(e.to_string().contains("has 2 shortest episodes"), "{e}");
+        let rp = vec![step("a", PathKind::Random, 0, 0, sc(1.0, 1.0, None))];
+        let e = row_scores(RowName::SpRp, Path::new("p"), &rp, &t, 0).unwrap_err();
+        assert!(e.to_string().contains("wants 2"), "{e}");
+    }
+
+    #[test]
+    fn view_checks_name_the_row() {
+        let rec = PredictionRecord {
+            instance_id: "a".into(),
+            split: Split::Test,
+            path_kind: PathKind::Shortest,
+            path_index: 0,
+            replicated: false,
+            step: 0,
+            class_probs: vec![0.125; 8],
+            amodal_box: PixelBox::EMPTY,
+            amodal_mask: Rle::empty(1, 1),
+        };
+        let p = Path::new("p");
+        check_view(RowName::SpSp, p, std::slice::from_ref(&rec)).unwrap();
+        let e = check_view(RowName::SpRp, p, std::slice::from_ref(&rec)).unwrap_err();
+        assert!(e.to_string().contains("row SP/RP tests on random"), "{e}");
+        let e = check_view(RowName::SpPpStar, p, std::slice::from_ref(&rec)).unwrap_err();
+        assert!(e.to_string().contains("replicated = false"), "{e}");
+        assert!(check_view(RowName::SpSp, p, &[]).is_err());
+    }
+
+    #[test]
+    fn paired_differences_use_common_instances() {
+        let t = truth(&[
+            ("a", Category::Bed, Difficulty::Easy),
+            ("b", Category::Bed, Difficulty::Hard),
+            ("c", Category::Bed, Difficulty::Hard),
+        ]);
+        let s = PathKind::Shortest;
+        let pp = vec![
+            step("a", s, 0, 0, sc(0.0, 0.5, Some(0.5))),
+            step("b", s, 0, 0, sc(1.0, 0.25, None)),
+            step("c", s, 0, 0, sc(1.0, 0.0, None)),
+        ];
+        let sp = vec![
+            step("a", s, 0, 0, sc(1.0, 0.75, Some(1.0))),
+            step("b", s, 0, 0, sc(1.0, 0.75, None)),
+        ];
+        let b = row_scores(RowName::PpPp, Path::new("pp"), &pp, &t, 0).unwrap();
+        let a = row_scores(RowName::SpSp, Path::new("sp"), &sp, &t, 0).unwrap();
+        let d = pair(&a, &b, 0, &Bootstrap::default());
+        assert_eq!((d.a, d.b, d.instances), (RowName::SpSp, RowName::PpPp, 2));
+        let all = d.cells[&(Metric::BoxIou, Group::All)];
+        assert_eq!(all.n, 2);
+        assert!(close(all.mean, 0.375));
+        assert!(all.lo <= all.mean && all.mean <= all.hi);
+        assert!(close(d.cells[&(Metric::ClassAcc, Group::Easy)].mean, 1.0));
+        assert!(close(d.cells[&(Metric::ClassAcc, Group::Hard)].mean, 0.0));
+        assert_eq!(d.cells[&(Metric::OccIou, Group::All)].n, 1);
+        assert!(!d.cells.contains_key(&(Metric::OccIou, Group::Hard)));
+    }
+
+    #[test]
+    fn row_names_round_trip() {
+        for r in RowName::ALL {
+            assert_eq!(RowName::from_name(r.name()), Some(r));
+        }
+        assert_eq!(RowName::from_name("SP/XX"), None);
+        assert_eq!(RowName::SpPpStar.test(), "Passive*");
+        assert!(RowName::SpRp.moves() && !RowName::SpPpStar.moves());
+    }
+}

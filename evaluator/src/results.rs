@@ -1,0 +1,355 @@
+//! The files of an evaluation in `DIR/results/`: the three LaTeX tables, `metrics.json` (every
+//! number with its interval and counts), `metrics.csv` (the same, flat), `scores.parquet` (every
+//! scored prediction, for outside analysis) and `report.md`. Every file is written to a
+//! temporary name and renamed, so a crash never leaves a half-written output.
+use crate::bootstrap::Estimate;
+use crate::error::{Error, Result};
+use crate::latex;
+use crate::protocol::{Evaluation, Group, Metric, RowName};
+use crate::run::Computed;
+use arrow_array::{ArrayRef, Float32Array, RecordBatch, StringArray, UInt32Array};
+use arrow_schema::{DataType, Field, Schema};
+use evr_generator::error::{tmp_path, write_atomic};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::WriterProperties;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Writes every output into `dir` and returns their paths.
+pub fn write_all(dir: &Path, c: &Computed) -> Result<Vec<PathBuf>> {
+    let e = &c.evaluation;
+    let texts = [
+        ("table1.tex", latex::table1(e)),
+        ("table1_ci.tex", latex::table1_ci(e)),
+        ("category_table.tex", latex::category_table(e)),
+        ("metrics.json", format!("{:#}\n", metrics_json(e))),
+        ("metrics.csv", metrics_csv(e)),
+        ("report.md", report_md(e)),
+    ];
+    let mut files = Vec::new();
+    for (name, text) in texts {
+        let path = dir.join(name);
+        write_atomic(&path, text.as_bytes())?;
+        files.push(path);
+    }
+    let path = dir.join("scores.parquet");
+    write_scores(&path, c)?;
+    files.push(path);
+    Ok(files)
+}
+
+fn estimate(e: Option<&Estimate>) -> Value {
+    match e {
+        Some(e) => json!({"n": e.n, "mean": e.mean, "ci95": [e.lo, e.hi]}),
+        None => Value::Null,
+    }
+}
+
+fn cells_json(cells: &BTreeMap<(Metric, Group), Estimate>, groups: &[Group]) -> Value {
+    let mut out = serde_json::Map::new();
+    for m in Metric::ALL {
+        let mut g = serde_json::Map::new();
+        for &x in groups {
+            g.insert(x.name().into(), estimate(cells.get(&(m, x))));
+        }
+        out.insert(m.key().into(), g.into());
+    }
+    out.into()
+}
+
+/// `metrics.json`: provenance, then per row every (metric, group) estimate and the per-step
+/// means, then the paired differences. Values are fractions (the tables show percent).
+pub fn metrics_json(e: &Evaluation) -> Value {
+    let every: Vec<Group> = Group::every().collect();
+    let rows: Vec<Value> = e
+        .rows
+        .iter()
+        .map(|r| {
+            let mut steps = serde_json::Map::new();
+            for m in Metric::ALL {
+                let mut g = serde_json::Map::new();
+                for x in Group::TABLE {
+                    g.insert(x.name().into(), json!(r.per_step.get(&(m, x))));
+                }
+                steps.insert(m.key().into(), g.into());
+            }
+            json!({
+                "name": r.row.name(),
+                "train": r.row.train(),
+                "test": r.row.test(),
+                "predictions": r.predictions,
+                "episodes": r.episodes,
+                "instances": r.instances,
+                "occ_excluded": r.occ_excluded,
+                "metrics": cells_json(&r.cells, &every),
+                "per_step": steps,
+            })
+        })
+        .collect();
+    let pairs: Vec<Value> = e
+        .pairs
+        .iter()
+        .map(|p| {
+            json!({
+                "a": p.a.name(),
+                "b": p.b.name(),
+                "instances": p.instances,
+                "difference": cells_json(&p.cells, &Group::TABLE),
+            })
+        })
+        .collect();
+    json!({
+        "profile": e.profile,
+        "split": e.split.name(),
+        "dataset": e.dataset,
+        "manifest_sha256": e.manifest_sha256,
+        "step": e.step,
+        "last_step": e.last_step,
+        "unit": "fraction (the tables show percent)",
+        "bootstrap": {
+            "resamples": e.bootstrap.resamples,
+            "seed": e.bootstrap.seed,
+            "interval": "95 % percentile, instances resampled with replacement",
+        },
+        "rows": rows,
+        "pairs": pairs,
+    })
+}
+
+/// `metrics.csv`: one line per (row or difference, metric, group), values as fractions.
+pub fn metrics_csv(e: &Evaluation) -> String {
+    let mut out = String::from("kind,row,baseline,metric,group,step,n,mean,ci_lo,ci_hi\n");
+    let mut line =
+        |kind: &str, row: RowName, base: &str, cells: &BTreeMap<(Metric, Group), Estimate>| {
+            for ((m, g), x) in cells {
+                out += &format!(
+                    "{kind},{},{base},{},{},{},{},{},{},{}\n",
+                    row.name(),
+                    m.key(),
+                    g.name(),
+                    e.step,
+                    x.n,
+                    x.mean,
+                    x.lo,
+                    x.hi
+                );
+            }
+        };
+    for r in &e.rows {
+        line("row", r.row, "", &r.cells);
+    }
+    for p in &e.pairs {
+        line("difference", p.a, p.b.name(), &p.cells);
+    }
+    out
+}
+
+/// `report.md`: Table 1 (best in bold), the intervals, the differences and the rows' files.
+pub fn report_md(e: &Evaluation) -> String {
+    let mut out = format!(
+        "# EVR evaluation: Table 1\n\nProfile `{}`, {} split, step {} of {}; dataset `{}` \
+         (manifest sha256 `{}`). Percent; the best of each column in bold. Intervals: 95 % \
+         bootstrap percentile over instances ({} resamples, seed {}).\n\n",
+        e.profile,
+        e.split.name(),
+        e.step,
+        e.last_step,
+        e.dataset.display(),
+        e.manifest_sha256,
+        e.bootstrap.resamples,
+        e.bootstrap.seed
+    );
+    out += "| Train | Test |";
+    for m in Metric::ALL {
+        out += &format!(" {} all | easy | hard |", m.label());
+    }
+    out += &format!("\n|---|---|{}\n", "---:|".repeat(12));
+    let values = latex::table1_values(e);
+    for (r, c) in e
+        .rows
+        .iter()
+        .zip(latex::best_cells(&values, |s| format!("**{s}**")))
+    {
+        out += &format!(
+            "| {} | {} | {} |\n",
+            r.row.train(),
+            r.row.test(),
+            c.join(" | ")
+        );
+    }
+    let ci = |x: Option<&Estimate>, signed: bool| {
+        let f = if signed {
+            latex::signed_pct
+        } else {
+            latex::pct
+        };
+        x.map_or("–".into(), |x| {
+            format!("{} [{}, {}]", f(x.mean), f(x.lo), f(x.hi))
+        })
+    };
+    let n = |x: Option<&Estimate>| x.map_or(0, |x| x.n);
+    let header = "| Set | n | Clss-Acc | ABox-IoU | AMask-IoU | n occ | AMask-Occ-IoU |\n\
+                  |---|---|---:|---:|---:|---:|---:|---:|\n";
+    let lines = |label: &str, cells: &BTreeMap<(Metric, Group), Estimate>, signed: bool| {
+        let mut s = String::new();
+        for g in Group::TABLE {
+            let c = |m: Metric| cells.get(&(m, g));
+            s += &format!(
+                "| {label} | {} | {} | {} | {} | {} | {} | {} |\n",
+                g.name(),
+                latex::group_n(cells, g),
+                ci(c(Metric::ClassAcc), signed),
+                ci(c(Metric::BoxIou), signed),
+                ci(c(Metric::MaskIou), signed),
+                n(c(Metric::OccIou)),
+                ci(c(Metric::OccIou), signed)
+            );
+        }
+        s
+    };
+    out += "\n## Intervals\n\n| Row ";
+    out += header;
+    for r in &e.rows {
+        out += &lines(r.row.name(), &r.cells, false);
+    }
+    if !e.pairs.is_empty() {
+        out += "\n## Paired differences (a − b, over the instances both rows scored)\n\n| a − b ";
+        out += header;
+        for p in &e.pairs {
+            out += &lines(&format!("{} − {}", p.a.name(), p.b.name()), &p.cells, true);
+        }
+    }
+    out += "\n## Rows\n\n| Row | predictions | episodes | instances | without occluded pixels |\n\
+            |---|---|---:|---:|---:|\n";
+    for r in &e.rows {
+        out += &format!(
+            "| {} | `{}` | {} | {} | {} |\n",
+            r.row.name(),
+            r.predictions.display(),
+            r.episodes,
+            r.instances,
+            r.occ_excluded
+        );
+    }
+    if e.rows.windows(2).any(|w| w[0].instances != w[1].instances) {
+        out += "\nThe rows scored different numbers of instances: each row's numbers are over its \
+                own instances, the differences over the common ones.\n";
+    }
+    out += "\nAMask-Occ-IoU leaves out instances whose target has no occluded pixels (counted \
+            above). Rows with a passive test (PP/PP, SP/PP) see one frame: their step-0 \
+            prediction stands at every step.\n";
+    out
+}
+
+/// `scores.parquet`: one row per scored prediction (row, instance, path, step) with the
+/// instance's category and difficulty; `occ_iou` is null without occluded pixels.
+pub fn write_scores(path: &Path, c: &Computed) -> Result<()> {
+    let oerr = |message: String| Error::Output {
+        path: path.to_path_buf(),
+        message,
+    };
+    let utf8 = |n: &str| Field::new(n, DataType::Utf8, false);
+    let schema = Arc::new(Schema::new(vec![
+        utf8("row"),
+        utf8("instance_id"),
+        utf8("category"),
+        utf8("difficulty"),
+        utf8("path_kind"),
+        Field::new("path_index", DataType::UInt32, false),
+        Field::new("step", DataType::UInt32, false),
+        Field::new("class_hit", DataType::Float32, false),
+        Field::new("box_iou", DataType::Float32, false),
+        Field::new("mask_iou", DataType::Float32, false),
+        Field::new("occ_iou", DataType::Float32, true),
+    ]));
+    let level = ZstdLevel::try_new(3).map_err(|e| oerr(e.to_string()))?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(level))
+        .build();
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d).map_err(|e| oerr(e.to_string()))?;
+    }
+    let tmp = tmp_path(path);
+    let file = std::fs::File::create(&tmp).map_err(|e| oerr(e.to_string()))?;
+    let mut w =
+        ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| oerr(e.to_string()))?;
+    for (row, steps) in &c.scored {
+        let inst = |id: &str| c.truth.instances.get(id);
+        let strs = |f: &dyn Fn(&crate::predictions::ScoredStep) -> &str| -> ArrayRef {
+            Arc::new(StringArray::from_iter_values(steps.iter().map(f)))
+        };
+        let cols: Vec<ArrayRef> = vec![
+            strs(&|_| row.name()),
+            strs(&|s| &s.instance_id),
+            strs(&|s| inst(&s.instance_id).map_or("", |i| i.category.name())),
+            strs(&|s| inst(&s.instance_id).map_or("", |i| i.difficulty.name())),
+            strs(&|s| s.path_kind.name()),
+            Arc::new(UInt32Array::from_iter_values(
+                steps.iter().map(|s| s.path_index),
+            )),
+            Arc::new(UInt32Array::from_iter_values(steps.iter().map(|s| s.step))),
+            Arc::new(Float32Array::from_iter_values(
+                steps.iter().map(|s| s.scores.class_hit),
+            )),
+            Arc::new(Float32Array::from_iter_values(
+                steps.iter().map(|s| s.scores.box_iou),
+            )),
+            Arc::new(Float32Array::from_iter_values(
+                steps.iter().map(|s| s.scores.mask_iou),
+            )),
+            Arc::new(Float32Array::from(
+                steps.iter().map(|s| s.scores.occ_iou).collect::<Vec<_>>(),
+            )),
+        ];
+        let batch = RecordBatch::try_new(schema.clone(), cols).map_err(|e| oerr(e.to_string()))?;
+        w.write(&batch).map_err(|e| oerr(e.to_string()))?;
+    }
+    let file = w.into_inner().map_err(|e| oerr(e.to_string()))?;
+    file.sync_all().map_err(|e| oerr(e.to_string()))?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(|e| oerr(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_csv_and_markdown_hold_every_number() {
+        let e = crate::latex::tests::sample(&[RowName::SpRp]);
+        let j = metrics_json(&e);
+        assert_eq!(j["rows"].as_array().unwrap().len(), 6);
+        let pp = &j["rows"][0];
+        assert_eq!(pp["name"], "PP/PP");
+        assert_eq!(pp["metrics"]["class_acc"]["all"]["n"], 10);
+        assert!((pp["metrics"]["class_acc"]["all"]["mean"].as_f64().unwrap() - 0.4).abs() < 1e-12);
+        assert_eq!(
+            pp["metrics"]["occ_iou"]["washer"]["ci95"]
+                .as_array()
+                .unwrap()
+                .len(),
+            2
+        );
+        assert_eq!(j["pairs"][0]["difference"]["box_iou"]["all"]["n"], 10);
+        assert_eq!(j["pairs"][0]["difference"]["class_acc"]["all"], Value::Null);
+        assert_eq!(j["manifest_sha256"], "0123456789abcdef");
+        let csv = metrics_csv(&e);
+        // 6 rows × 4 metrics × 11 groups + the one difference cell, plus the header.
+        assert_eq!(csv.lines().count(), 1 + 6 * 4 * 11 + 1);
+        assert!(
+            csv.contains("\nrow,PP/PP,,class_acc,all,10,10,0.4,"),
+            "{csv}"
+        );
+        assert!(csv.contains("\ndifference,AP/AP,PP/PP,box_iou,all,10,10,0.012,-0.003,0.02\n"));
+        let md = report_md(&e);
+        assert!(md.contains("| ActivePath | ActivePath | **"), "{md}");
+        assert!(
+            md.contains("| AP/AP − PP/PP | all | 10 | – | +1.2 [-0.3, +2.0] |"),
+            "{md}"
+        );
+        assert!(!md.contains("RandomPath"));
+    }
+}

@@ -1,0 +1,366 @@
+//! An evaluation run: `rows.json` in a directory names the dataset and one predictions table
+//! per Table 1 row; [`evaluate_run`] scores them, aggregates them and writes `results/`. Nothing
+//! is retrained: saved predictions are the only input besides the dataset.
+use crate::bootstrap::Bootstrap;
+use crate::error::{Error, Result};
+use crate::predictions::{ScoredStep, SplitTruth, load_truth, score_records};
+use crate::protocol::{self, DEFAULT_PAIRS, Evaluation, RowName};
+use evr_generator::shards::manifest::sha256_file;
+use evr_generator::shards::{MANIFEST_FILE, Manifest, PredictionRecord, read_file};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The run file's name inside a run directory.
+pub const RUN_FILE: &str = "rows.json";
+/// The output folder inside a run directory.
+pub const RESULTS_DIR: &str = "results";
+
+/// `rows.json` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunFile {
+    data: Option<PathBuf>,
+    rows: Vec<RowEntry>,
+    pairs: Option<Vec<[String; 2]>>,
+    #[serde(default)]
+    bootstrap: Bootstrap,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RowEntry {
+    name: String,
+    predictions: PathBuf,
+}
+
+/// One Table 1 row of a run: its name and predictions file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RowSpec {
+    /// The row.
+    pub row: RowName,
+    /// Its predictions table (resolved against the run directory).
+    pub predictions: PathBuf,
+}
+
+/// A run, resolved: the dataset, the rows in the paper's order, the differences to compute.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    /// Dataset directory (holding `dataset.json`).
+    pub data: PathBuf,
+    /// The rows present.
+    pub rows: Vec<RowSpec>,
+    /// Paired differences `a − b`.
+    pub pairs: Vec<(RowName, RowName)>,
+    /// Interval settings.
+    pub bootstrap: Bootstrap,
+}
+
+/// Parses `rows.json` text; relative paths are taken from `dir`, `data` (if given) replaces
+/// the file's dataset, `origin` names the file in errors.
+pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> Result<RunSpec> {
+    let err = |field: &str, message: String| Error::RunField {
+        path: origin.to_path_buf(),
+        field: field.into(),
+        message,
+    };
+    let f: RunFile = serde_json::from_str(text).map_err(|e| Error::RunFile {
+        path: origin.to_path_buf(),
+        message: format!("not a run file ({e}); see docs/evaluation.md"),
+    })?;
+    let data = match (data, f.data) {
+        (Some(d), _) => d.to_path_buf(),
+        (None, Some(d)) => dir.join(d),
+        (None, None) => {
+            return Err(err("data", "missing (or pass --data)".into()));
+        }
+    };
+    if f.rows.is_empty() {
+        return Err(err("rows", "no rows".into()));
+    }
+    let mut rows: Vec<RowSpec> = Vec::new();
+    for (i, r) in f.rows.iter().enumerate() {
+        let row = RowName::from_name(&r.name).ok_or_else(|| {
+            err(
+                &format!("rows[{i}].name"),
+                format!("unknown row {:?} (want one of {})", r.name, names()),
+            )
+        })?;
+        if rows.iter().any(|x| x.row == row) {
+            return Err(err(&format!("rows[{i}].name"), format!("{} twice", r.name)));
+        }
+        rows.push(RowSpec {
+            row,
+            predictions: dir.join(&r.predictions),
+        });
+    }
+    rows.sort_by_key(|r| r.row);
+    let present = |r: RowName| rows.iter().any(|x| x.row == r);
+    let pairs = match f.pairs {
+        None => DEFAULT_PAIRS
+            .into_iter()
+            .filter(|&(a, b)| present(a) && present(b))
+            .collect(),
+        Some(ps) => {
+            let mut out = Vec::new();
+            for (i, [a, b]) in ps.iter().enumerate() {
+                let get = |s: &String| {
+                    RowName::from_name(s)
+                        .filter(|&r| present(r))
+                        .ok_or_else(|| {
+                            err(
+                                &format!("pairs[{i}]"),
+                                format!("{s:?} is not one of this run's rows"),
+                            )
+                        })
+                };
+                let (a, b) = (get(a)?, get(b)?);
+                if a == b {
+                    return Err(err(&format!("pairs[{i}]"), "a row against itself".into()));
+                }
+                out.push((a, b));
+            }
+            out
+        }
+    };
+    Ok(RunSpec {
+        data,
+        rows,
+        pairs,
+        bootstrap: f.bootstrap,
+    })
+}
+
+fn names() -> String {
+    RowName::ALL.map(RowName::name).join(", ")
+}
+
+/// Loads `DIR/rows.json`.
+pub fn load_run(dir: &Path, data: Option<&Path>) -> Result<RunSpec> {
+    let path = dir.join(RUN_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::RunFile {
+        path: path.clone(),
+        message: format!("cannot read: {e}"),
+    })?;
+    parse_run(&text, dir, data, &path)
+}
+
+/// What an evaluation computed: the aggregates, every scored prediction, and the truth
+/// they were scored against.
+#[derive(Debug, Clone)]
+pub struct Computed {
+    /// The aggregates.
+    pub evaluation: Evaluation,
+    /// Scored predictions per row (episode level, every step).
+    pub scored: Vec<(RowName, Vec<ScoredStep>)>,
+    /// The ground truth of the evaluated split.
+    pub truth: SplitTruth,
+}
+
+/// Scores and aggregates a run at `step` (default: the episodes' last step T).
+pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
+    let manifest = Manifest::load_dir(&spec.data)?;
+    let manifest_sha256 = sha256_file(&spec.data.join(MANIFEST_FILE))?;
+    let last_step = u32::try_from(manifest.profile.nav.steps).unwrap_or(u32::MAX);
+    let step = step.unwrap_or(last_step);
+    if step > last_step {
+        return Err(Error::Step {
+            step,
+            last: last_step,
+        });
+    }
+    let mut truth: Option<SplitTruth> = None;
+    let mut scored = Vec::new();
+    let mut row_scores = Vec::new();
+    for r in &spec.rows {
+        let records = read_file::<PredictionRecord>(&r.predictions)?;
+        protocol::check_view(r.row, &r.predictions, &records)?;
+        // The first row fixes the split; the others must match it (score_records checks).
+        let t = match truth.take() {
+            Some(t) => t,
+            None => load_truth(&spec.data, &manifest, records[0].split)?,
+        };
+        let s = score_records(&r.predictions, &records, &t)?;
+        drop(records);
+        row_scores.push(protocol::row_scores(
+            r.row,
+            &r.predictions,
+            &s,
+            &t,
+            last_step,
+        )?);
+        scored.push((r.row, s));
+        truth = Some(t);
+    }
+    let truth = truth.ok_or_else(|| Error::RunFile {
+        path: spec.data.clone(),
+        message: "the run has no rows".into(),
+    })?;
+    let rows = row_scores
+        .iter()
+        .map(|s| protocol::aggregate(s, step, &spec.bootstrap))
+        .collect();
+    let find = |r: RowName| row_scores.iter().find(|s| s.row == r);
+    let pairs = spec
+        .pairs
+        .iter()
+        .filter_map(|&(a, b)| Some(protocol::pair(find(a)?, find(b)?, step, &spec.bootstrap)))
+        .collect();
+    let evaluation = Evaluation {
+        profile: manifest.profile.name.clone(),
+        split: truth.split,
+        dataset: spec.data.clone(),
+        manifest_sha256,
+        step,
+        last_step,
+        bootstrap: spec.bootstrap,
+        rows,
+        pairs,
+    };
+    Ok(Computed {
+        evaluation,
+        scored,
+        truth,
+    })
+}
+
+/// What `evr eval` asks for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EvalOptions {
+    /// The run directory (holding `rows.json`).
+    pub run: PathBuf,
+    /// The step to tabulate (default T).
+    pub step: Option<u32>,
+    /// A dataset directory replacing `rows.json`'s `data`.
+    pub data: Option<PathBuf>,
+}
+
+/// Where the outputs went: the JSON line of `evr eval`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    /// `DIR/results`.
+    pub results: PathBuf,
+    /// Every file written.
+    pub files: Vec<PathBuf>,
+    /// The rows evaluated.
+    pub rows: Vec<String>,
+    /// Split.
+    pub split: String,
+    /// The tabulated step.
+    pub step: u32,
+}
+
+/// Loads the run, evaluates it and writes every output into `DIR/results/`.
+pub fn evaluate_run(o: &EvalOptions) -> Result<EvalReport> {
+    let spec = load_run(&o.run, o.data.as_deref())?;
+    let c = evaluate(&spec, o.step)?;
+    let results = o.run.join(RESULTS_DIR);
+    let files = crate::results::write_all(&results, &c)?;
+    Ok(EvalReport {
+        results,
+        files,
+        rows: c
+            .evaluation
+            .rows
+            .iter()
+            .map(|r| r.row.name().to_string())
+            .collect(),
+        split: c.evaluation.split.name().into(),
+        step: c.evaluation.step,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<RunSpec> {
+        parse_run(
+            text,
+            Path::new("/runs/x"),
+            None,
+            Path::new("/runs/x/rows.json"),
+        )
+    }
+
+    #[test]
+    fn rows_json_resolves_paths_orders_rows_and_defaults_pairs() {
+        let s = parse(
+            r#"{"data": "../../data/ci", "rows": [
+                {"name": "AP/AP", "predictions": "ap/p.parquet"},
+                {"name": "PP/PP", "predictions": "/abs/pp.parquet"},
+                {"name": "SP/AP", "predictions": "sp.parquet"}]}"#,
+        )
+        .unwrap();
+        assert_eq!(s.data, Path::new("/runs/x/../../data/ci"));
+        let rows: Vec<RowName> = s.rows.iter().map(|r| r.row).collect();
+        assert_eq!(rows, [RowName::PpPp, RowName::SpAp, RowName::ApAp]);
+        assert_eq!(s.rows[0].predictions, Path::new("/abs/pp.parquet"));
+        assert_eq!(s.rows[2].predictions, Path::new("/runs/x/ap/p.parquet"));
+        assert_eq!(
+            s.pairs,
+            [
+                (RowName::ApAp, RowName::SpAp),
+                (RowName::ApAp, RowName::PpPp)
+            ]
+        );
+        assert_eq!(s.bootstrap, Bootstrap::default());
+        let s = parse_run(
+            r#"{"rows": [{"name": "SP/SP", "predictions": "a"}, {"name": "SP/RP", "predictions": "b"}],
+                "pairs": [["SP/RP", "SP/SP"]], "bootstrap": {"resamples": 50}}"#,
+            Path::new("r"),
+            Some(Path::new("d")),
+            Path::new("r/rows.json"),
+        )
+        .unwrap();
+        assert_eq!(s.data, Path::new("d"));
+        assert_eq!(s.pairs, [(RowName::SpRp, RowName::SpSp)]);
+        assert_eq!((s.bootstrap.resamples, s.bootstrap.seed), (50, 0));
+    }
+
+    #[test]
+    fn rows_json_errors_name_the_field() {
+        let cases = [
+            (r#"{"rows": []}"#, "field `data`"),
+            (r#"{"data": "d", "rows": []}"#, "field `rows`: no rows"),
+            (
+                r#"{"data": "d", "rows": [{"name": "XX/PP", "predictions": "a"}]}"#,
+                "field `rows[0].name`: unknown row \"XX/PP\" (want one of PP/PP,",
+            ),
+            (
+                r#"{"data": "d", "rows": [{"name": "SP/SP", "predictions": "a"}, {"name": "SP/SP", "predictions": "b"}]}"#,
+                "field `rows[1].name`: SP/SP twice",
+            ),
+            (
+                r#"{"data": "d", "rows": [{"name": "SP/SP", "predictions": "a"}], "pairs": [["SP/SP", "AP/AP"]]}"#,
+                "field `pairs[0]`: \"AP/AP\" is not one of this run's rows",
+            ),
+        ];
+        for (text, want) in cases {
+            let e = parse(text).unwrap_err().to_string();
+            assert!(e.starts_with("/runs/x/rows.json: field `"), "{e}");
+            assert!(e.contains(want), "{text}: {e}");
+        }
+        for (text, want) in [
+            (
+                r#"{"data": "d", "rows": [], "extra": 1}"#,
+                "unknown field `extra`",
+            ),
+            (
+                r#"{"data": "d", "rows": [{"name": "SP/SP"}]}"#,
+                "missing field `predictions`",
+            ),
+            ("{", "EOF"),
+        ] {
+            let e = parse(text).unwrap_err().to_string();
+            assert!(e.starts_with("/runs/x/rows.json: not a run file ("), "{e}");
+            assert!(e.contains(want), "{text}: {e}");
+        }
+        let e = load_run(Path::new("/nonexistent-run"), None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("/nonexistent-run/rows.json: cannot read: "),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,121 @@
+//! Helpers shared by the end-to-end tests that train models on the fixture dataset.
+#![allow(dead_code)]
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// The fixture perception config.
+pub const FIXTURE_MODEL: &str = "manifests/models/fixture.json";
+/// The fixture policy config.
+pub const FIXTURE_POLICY: &str = "manifests/policies/fixture.json";
+
+/// The `evr` binary, run from the repository root.
+pub fn evr() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_evr"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// Runs `evr args`, asserts success, returns stdout.
+pub fn ok(args: &[&str]) -> String {
+    let o: Output = evr().args(args).output().expect("run evr");
+    assert!(
+        o.status.success(),
+        "evr {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The last stdout line as JSON.
+pub fn last_json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout.lines().last().expect("a JSON line")).expect("JSON")
+}
+
+/// A fresh (removed) temporary path for this test binary.
+pub fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("evr-e2e-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A path as &str.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The fixture dataset, generated once per test binary.
+pub fn fixture() -> &'static Path {
+    static R: OnceLock<PathBuf> = OnceLock::new();
+    R.get_or_init(|| {
+        let d = tmp("data");
+        ok(&[
+            "generate",
+            "--profile",
+            "fixture",
+            "--out",
+            s(&d),
+            "--workers",
+            "2",
+        ]);
+        d
+    })
+}
+
+/// Kills `child` once `metrics` holds `n` lines containing `"train"` (or after two minutes).
+pub fn kill_after_train_lines(mut child: Child, metrics: &Path, n: usize) {
+    let t0 = Instant::now();
+    loop {
+        let lines = std::fs::read_to_string(metrics)
+            .map(|t| t.lines().filter(|l| l.contains("\"train\"")).count())
+            .unwrap_or(0);
+        if lines >= n || t0.elapsed() > Duration::from_secs(120) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "killed before it finished");
+}
+
+/// The lines of a metrics.jsonl without their wall-clock fields.
+pub fn metric_lines(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("step_seconds");
+            v
+        })
+        .collect()
+}
+
+/// Starts `evr args` into `run`, kills it with SIGKILL after 3 logged updates, resumes it, and
+/// asserts that its checkpoints and metrics equal the uninterrupted `reference` run's.
+pub fn kill_resume_and_compare(args: &[&str], run: &Path, reference: &Path) {
+    let child = evr()
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    kill_after_train_lines(child, &run.join("metrics.jsonl"), 3);
+    let line = last_json(&ok(&["train", "--resume", s(run)]));
+    assert_eq!(line["finished"], true);
+    for f in [
+        "checkpoints/last.safetensors",
+        "checkpoints/best.safetensors",
+    ] {
+        let a = std::fs::read(reference.join(f)).unwrap();
+        let b = std::fs::read(run.join(f)).unwrap();
+        assert!(a == b, "{f} differs after kill + resume");
+    }
+    assert_eq!(
+        metric_lines(reference),
+        metric_lines(run),
+        "metrics.jsonl differs"
+    );
+}

@@ -1,0 +1,696 @@
+//! Stage 2 (paper §4.2): REINFORCE of the policy against the live environment, the perception
+//! frozen, with RMSProp. A run directory holds `run.json` (the options), `config.json` (the
+//! policy config), `references.json` (the val reward of a random policy and of the shortest
+//! paths, computed once), `metrics.jsonl` and `checkpoints/{last,best}.safetensors`.
+//!
+//! The return is undiscounted reward-to-go G_t = Σ_{k≥t} R_k (which telescopes to r_T − r_{t−1});
+//! the loss is −mean_n Σ_t (G_t − b_t)·log π(a_t) − β·mean H(π). Update u draws its episodes from
+//! a per-epoch permutation of the training instances and its actions from a stream derived from
+//! (seed, u), so `--resume` continues to the same weights as an uninterrupted run.
+use super::config::{Baseline, PolicyConfig};
+use super::env::{EnvOptions, VecEnv};
+use super::net::PolicyNet;
+use super::{Chooser, Played, play, shortest_actions};
+use crate::data::read_instances;
+use crate::predict::load_model;
+use crate::train::checkpoint::{self, OptimizerState, Position};
+use crate::train::rmsprop::RmsProp;
+use crate::train::{Finished, parse_device, write_json, write_report};
+use crate::{Error, Result};
+use evr_generator::actions::Action;
+use evr_generator::profile::Split;
+use evr_generator::render::{Backend, RendererOptions};
+use evr_generator::rng::Rng;
+use evr_generator::shards::InstanceRecord;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tch::{Device, Kind, Tensor, nn};
+
+/// Steps whose action distributions are reported (1-based, as the paper's figure).
+pub const REPORTED_STEPS: [usize; 5] = [1, 3, 5, 7, 10];
+
+/// Everything a stage-2 run is started with; stored as `run.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyTrainOptions {
+    /// The frozen perception: a stage-1 checkpoint or run directory.
+    pub perception: PathBuf,
+    /// Dataset directory (train and val instance tables; houses come from its profile).
+    pub data: PathBuf,
+    /// Policy config JSON.
+    pub config: PathBuf,
+    /// Run directory.
+    pub out: PathBuf,
+    /// `cpu` or `cuda`.
+    pub device: String,
+    /// libtorch intra-op threads (0: libtorch's default).
+    pub threads: usize,
+    /// Render workers, each with its own device.
+    pub workers: usize,
+    /// Render backend name (`auto`, `vulkan`, `gl`, …).
+    pub backend: String,
+    /// Adapter name filter.
+    pub adapter: Option<String>,
+    /// Seed of the initialisation, the episode order and the sampled actions.
+    pub seed: u64,
+    /// Updates (default: the config's).
+    pub updates: Option<u64>,
+    /// Train on the first N training instances only.
+    pub train_instances: Option<usize>,
+    /// Validate on the first N val instances only.
+    pub val_instances: Option<usize>,
+    /// Write `last.safetensors` every this many updates.
+    pub checkpoint_every: u64,
+    /// Stop (with a checkpoint) after this many updates in all: a planned interruption.
+    pub stop_after: Option<u64>,
+}
+
+impl PolicyTrainOptions {
+    /// The renderer selection.
+    pub fn renderer(&self) -> Result<RendererOptions> {
+        Ok(RendererOptions {
+            backend: Backend::parse(&self.backend)?,
+            adapter_filter: self.adapter.clone(),
+        })
+    }
+}
+
+/// Mean val results of one way of choosing actions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyEval {
+    /// Episodes.
+    pub episodes: usize,
+    /// Mean Σ_t R_t = r_T − r_0.
+    pub reward: f64,
+    /// Mean r_T.
+    pub final_reward: f64,
+    /// Clss-Acc, ABox-IoU, AMask-IoU after step T.
+    pub class_acc: f64,
+    /// ABox-IoU after step T.
+    pub box_iou: f64,
+    /// AMask-IoU after step T.
+    pub mask_iou: f64,
+    /// Fraction of each action (in `Action::ALL` order) at the steps of [`REPORTED_STEPS`].
+    pub action_distribution: Vec<[f64; Action::COUNT]>,
+    /// Fraction of blocked moves over all steps.
+    pub collision_rate: f64,
+}
+
+/// The references a policy is compared with on val (`references.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct References {
+    /// Uniformly random actions (seeded).
+    pub random: PolicyEval,
+    /// The instances' shortest paths.
+    pub shortest: PolicyEval,
+}
+
+/// The JSON line a stage-2 run ends with.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PolicyTrainReport {
+    /// Run directory.
+    pub run_dir: PathBuf,
+    /// Always 2.
+    pub stage: u8,
+    /// Updates done.
+    pub updates: u64,
+    /// Whether all updates ran.
+    pub finished: bool,
+    /// Update of the best val reward.
+    pub best_update: u64,
+    /// Mean val reward of the best policy (greedy).
+    pub val_reward: f64,
+    /// Mean val reward of a uniformly random policy.
+    pub val_reward_random: f64,
+    /// Mean val reward of the shortest paths.
+    pub val_reward_shortest: f64,
+    /// The best policy on val in full.
+    pub val: Option<PolicyEval>,
+    /// The references in full.
+    pub references: References,
+    /// Training instances.
+    pub train_instances: usize,
+    /// Val instances.
+    pub val_instances: usize,
+    /// Wall-clock seconds of this invocation.
+    pub seconds: f64,
+}
+
+impl Finished for PolicyTrainReport {
+    fn finished(&self) -> bool {
+        self.finished
+    }
+}
+
+/// RMSProp plus the EMA baseline: everything of stage 2 that a checkpoint must restore.
+struct Optim {
+    rms: RmsProp,
+    /// Per-step EMA of the return [T], and whether it has been initialised.
+    ema: Tensor,
+    ema_set: bool,
+}
+
+const OPTIM_PREFIX: &str = "reinforce.";
+
+impl OptimizerState for Optim {
+    fn prefix(&self) -> &'static str {
+        OPTIM_PREFIX
+    }
+
+    fn state(&self) -> Vec<(String, Tensor)> {
+        let mut v: Vec<(String, Tensor)> = self
+            .rms
+            .state()
+            .into_iter()
+            .map(|(k, t)| (format!("{OPTIM_PREFIX}{k}"), t))
+            .collect();
+        v.push((
+            format!("{OPTIM_PREFIX}baseline_ema"),
+            self.ema.shallow_clone(),
+        ));
+        v.push((
+            format!("{OPTIM_PREFIX}baseline_set"),
+            Tensor::from_slice(&[i64::from(self.ema_set)]),
+        ));
+        v
+    }
+
+    fn load_state(&mut self, tensors: &HashMap<String, Tensor>) -> Result<()> {
+        let inner: HashMap<String, Tensor> = tensors
+            .iter()
+            .filter_map(|(k, t)| {
+                Some((k.strip_prefix(OPTIM_PREFIX)?.to_string(), t.shallow_clone()))
+            })
+            .collect();
+        self.rms.load_state(&inner)?;
+        let get = |k: &str| {
+            inner
+                .get(k)
+                .ok_or_else(|| Error::Checkpoint(format!("no `{OPTIM_PREFIX}{k}`")))
+        };
+        self.ema = get("baseline_ema")?.copy();
+        self.ema_set = get("baseline_set")?.int64_value(&[0]) != 0;
+        Ok(())
+    }
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Data {
+        path: path.into(),
+        message: e.to_string(),
+    }
+}
+
+/// Starts a stage-2 run in `opts.out` (which must not hold one already).
+pub fn train(opts: &PolicyTrainOptions, progress: bool) -> Result<PolicyTrainReport> {
+    if opts.out.join("run.json").exists() {
+        return Err(io_err(
+            &opts.out,
+            "already holds a run (run.json); pass --resume to continue it",
+        ));
+    }
+    std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
+    let cfg = PolicyConfig::load(&opts.config)?;
+    write_json(&opts.out.join("config.json"), &cfg)?;
+    write_json(&opts.out.join("run.json"), opts)?;
+    let report = run(opts, cfg, false, progress)?;
+    write_report(&opts.out, report)
+}
+
+/// Continues the stage-2 run in `dir` from its last checkpoint.
+pub fn resume(dir: &Path, progress: bool) -> Result<PolicyTrainReport> {
+    let opts = read_run(dir)?;
+    let cfg = PolicyConfig::load(dir.join("config.json"))?;
+    let has_ckpt = dir.join("checkpoints").join("last.safetensors").is_file();
+    let report = run(&opts, cfg, has_ckpt, progress)?;
+    write_report(dir, report)
+}
+
+/// The options of the stage-2 run in `dir` (its `run.json`).
+pub fn read_run(dir: &Path) -> Result<PolicyTrainOptions> {
+    let path = dir.join("run.json");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| io_err(&path, format!("{e} (not a run directory?)")))?;
+    serde_json::from_str(&text).map_err(|e| io_err(&path, e))
+}
+
+/// Whether `dir` holds a stage-2 run (its `run.json` names a perception).
+pub fn is_policy_run(dir: &Path) -> bool {
+    read_run(dir).is_ok()
+}
+
+/// Builds the environment of a run: the dataset's profile, the frozen perception.
+pub fn build_env(
+    data: &Path,
+    perception: &Path,
+    cfg: &PolicyConfig,
+    workers: usize,
+    renderer: RendererOptions,
+    device: Device,
+) -> Result<VecEnv> {
+    let profile = evr_generator::shards::Manifest::load_dir(data)?.profile;
+    let (vs, model, _) = load_model(perception, device)?;
+    for (_, mut v) in vs.variables() {
+        let _ = v.requires_grad_(false);
+    }
+    // The VarStore owns nothing the model does not also hold (tensors are shared handles).
+    drop(vs);
+    VecEnv::new(
+        EnvOptions {
+            profile,
+            workers,
+            renderer,
+            device,
+            policy_input: cfg.input,
+            reward: cfg.reward,
+        },
+        model,
+    )
+}
+
+/// Fixed paths for a chunk of instances, or None to let the policy choose greedily.
+pub type PathSource<'a> =
+    dyn FnMut(&mut VecEnv, &[InstanceRecord]) -> Result<Option<Vec<Vec<Action>>>> + 'a;
+
+/// Scores a way of choosing actions on `instances`, `envs` episodes at a time.
+pub fn evaluate(
+    env: &mut VecEnv,
+    net: Option<&PolicyNet>,
+    instances: &[InstanceRecord],
+    envs: usize,
+    how: &mut PathSource,
+    device: Device,
+) -> Result<PolicyEval> {
+    let mut all: Vec<Played> = Vec::new();
+    for chunk in instances.chunks(envs.max(1)) {
+        let played = match how(env, chunk)? {
+            Some(paths) => play(env, None, chunk, Chooser::Given(&paths), false, device)?,
+            None => play(env, net, chunk, Chooser::Greedy, false, device)?,
+        };
+        all.push(played);
+    }
+    Ok(summarise(&all, env.steps()))
+}
+
+fn summarise(all: &[Played], t_max: usize) -> PolicyEval {
+    let mut e = PolicyEval {
+        episodes: 0,
+        reward: 0.0,
+        final_reward: 0.0,
+        class_acc: 0.0,
+        box_iou: 0.0,
+        mask_iou: 0.0,
+        action_distribution: vec![[0.0; Action::COUNT]; REPORTED_STEPS.len()],
+        collision_rate: 0.0,
+    };
+    let mut collisions = 0usize;
+    for p in all {
+        for (i, r) in p.episode_rewards().into_iter().enumerate() {
+            e.episodes += 1;
+            e.reward += r;
+            let last = p.scores[i][t_max.min(p.scores[i].len() - 1)];
+            e.final_reward += last.reward;
+            e.class_acc += f64::from(u8::from(last.correct));
+            e.box_iou += f64::from(last.box_iou);
+            e.mask_iou += f64::from(last.mask_iou);
+            collisions += p.collided[i].iter().filter(|&&c| c).count();
+            for (k, &s) in REPORTED_STEPS.iter().enumerate() {
+                if let Some(a) = p.actions[i].get(s - 1) {
+                    e.action_distribution[k][a.index() as usize] += 1.0;
+                }
+            }
+        }
+    }
+    let n = e.episodes.max(1) as f64;
+    for v in [
+        &mut e.reward,
+        &mut e.final_reward,
+        &mut e.class_acc,
+        &mut e.box_iou,
+        &mut e.mask_iou,
+    ] {
+        *v /= n;
+    }
+    for d in &mut e.action_distribution {
+        for v in d.iter_mut() {
+            *v /= n;
+        }
+    }
+    e.collision_rate = collisions as f64 / (n * t_max.max(1) as f64);
+    e
+}
+
+/// The val reward of uniformly random actions (seeded) and of the shortest paths.
+fn references(
+    env: &mut VecEnv,
+    val: &[InstanceRecord],
+    envs: usize,
+    seed: u64,
+    device: Device,
+) -> Result<References> {
+    let mut rng = Rng::derived(seed, "policy-random-reference", 0);
+    let t_max = env.steps();
+    let random = evaluate(
+        env,
+        None,
+        val,
+        envs,
+        &mut |_, chunk| {
+            Ok(Some(
+                chunk
+                    .iter()
+                    .map(|_| {
+                        (0..t_max)
+                            .map(|_| Action::ALL[rng.below(Action::COUNT)])
+                            .collect()
+                    })
+                    .collect(),
+            ))
+        },
+        device,
+    )?;
+    let shortest = evaluate(
+        env,
+        None,
+        val,
+        envs,
+        &mut |env, chunk| Ok(Some(shortest_actions(env, chunk)?)),
+        device,
+    )?;
+    Ok(References { random, shortest })
+}
+
+fn run(
+    opts: &PolicyTrainOptions,
+    cfg: PolicyConfig,
+    resume: bool,
+    progress: bool,
+) -> Result<PolicyTrainReport> {
+    let started = Instant::now();
+    let device = parse_device(&opts.device)?;
+    if opts.threads > 0 {
+        tch::set_num_threads(opts.threads as i32);
+    }
+    let tc = cfg.training.clone();
+    let updates = opts.updates.unwrap_or(tc.updates);
+    let (_, mut train_set) = read_instances(&opts.data, Split::Train)?;
+    let (_, mut val_set) = read_instances(&opts.data, Split::Val)?;
+    if let Some(n) = opts.train_instances {
+        train_set.truncate(n);
+    }
+    if let Some(n) = opts.val_instances {
+        val_set.truncate(n);
+    }
+    let per_epoch = (train_set.len() / tc.envs) as u64;
+    if per_epoch == 0 || val_set.is_empty() {
+        return Err(io_err(
+            &opts.data,
+            format!(
+                "{} train instances (fewer than one update of {}) or no val instances",
+                train_set.len(),
+                tc.envs
+            ),
+        ));
+    }
+    let mut env = build_env(
+        &opts.data,
+        &opts.perception,
+        &cfg,
+        opts.workers,
+        opts.renderer()?,
+        device,
+    )?;
+    let t_max = env.steps();
+
+    tch::manual_seed(opts.seed as i64);
+    let vs = nn::VarStore::new(device);
+    let net = PolicyNet::new(&vs, &cfg)?;
+    let mut optim = Optim {
+        rms: RmsProp::new(&vs, tc.alpha, tc.eps),
+        ema: Tensor::zeros([t_max as i64], (Kind::Double, Device::Cpu)),
+        ema_set: false,
+    };
+
+    let refs_path = opts.out.join("references.json");
+    let refs: References = match std::fs::read_to_string(&refs_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+    {
+        Some(r) => r,
+        None => {
+            let r = references(&mut env, &val_set, tc.envs, opts.seed, device)?;
+            write_json(&refs_path, &r)?;
+            r
+        }
+    };
+    tracing::info!(
+        random = refs.random.reward,
+        shortest = refs.shortest.reward,
+        "val reward of the references"
+    );
+
+    let ckpt_dir = opts.out.join("checkpoints");
+    let last = ckpt_dir.join("last.safetensors");
+    let best = ckpt_dir.join("best.safetensors");
+    let metrics_path = opts.out.join("metrics.jsonl");
+    let mut pos = if resume {
+        checkpoint::load(&last, &vs, Some(&mut optim))?
+    } else {
+        Position::START
+    };
+    trim_metrics(&metrics_path, pos.step)?;
+    let mut metrics = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&metrics_path)
+        .map_err(|e| io_err(&metrics_path, e))?;
+    let mut log = |v: serde_json::Value| -> Result<()> {
+        writeln!(metrics, "{v}").map_err(|e| io_err(&metrics_path, e))
+    };
+
+    let bar = crate::train::progress_bar(progress, updates, pos.step);
+    let mut best_val: Option<PolicyEval> = None;
+    if pos.step == 0 {
+        // The initial policy: the bar every update must clear.
+        best_val = val_round(
+            &mut env, &net, &val_set, tc.envs, device, &mut pos, &best, &vs, &refs, &mut log,
+        )?;
+    }
+    let mut finished = true;
+    let mut order: (u64, Vec<usize>) = (u64::MAX, Vec::new());
+    while pos.step < updates {
+        let t0 = Instant::now();
+        let epoch = pos.step / per_epoch;
+        if order.0 != epoch {
+            let mut idx: Vec<usize> = (0..train_set.len()).collect();
+            Rng::derived(opts.seed, "policy-order", epoch).shuffle(&mut idx);
+            order = (epoch, idx);
+        }
+        let k = (pos.step % per_epoch) as usize * tc.envs;
+        let batch: Vec<InstanceRecord> = order.1[k..k + tc.envs]
+            .iter()
+            .map(|&i| train_set[i].clone())
+            .collect();
+        let mut rng = Rng::derived(opts.seed, "policy-actions", pos.step);
+        let played = play(
+            &mut env,
+            Some(&net),
+            &batch,
+            Chooser::Sample(&mut rng),
+            true,
+            device,
+        )?;
+
+        // Reward-to-go G[n][t] and the baseline b[t].
+        let n = batch.len();
+        let mut g = vec![vec![0f64; t_max]; n];
+        for (i, r) in played.rewards.iter().enumerate() {
+            let mut acc = 0.0;
+            for t in (0..t_max).rev() {
+                acc += r[t];
+                g[i][t] = acc;
+            }
+        }
+        let mean: Vec<f64> = (0..t_max)
+            .map(|t| g.iter().map(|gi| gi[t]).sum::<f64>() / n as f64)
+            .collect();
+        let base: Vec<f64> = match tc.baseline {
+            Baseline::None => vec![0.0; t_max],
+            Baseline::BatchMean => mean.clone(),
+            Baseline::Ema => {
+                let b = if optim.ema_set {
+                    Vec::<f64>::try_from(&optim.ema)?
+                } else {
+                    mean.clone()
+                };
+                let d = tc.baseline_decay;
+                let next: Vec<f64> = b
+                    .iter()
+                    .zip(&mean)
+                    .map(|(o, m)| d * o + (1.0 - d) * m)
+                    .collect();
+                optim.ema = Tensor::from_slice(&next);
+                optim.ema_set = true;
+                b
+            }
+        };
+        let mut adv = Vec::with_capacity(t_max * n);
+        for t in 0..t_max {
+            adv.extend(g.iter().map(|gi| (gi[t] - base[t]) as f32));
+        }
+        let adv = Tensor::from_slice(&adv)
+            .view([t_max as i64, n as i64])
+            .to_device(device);
+        let logp = Tensor::stack(&played.log_probs, 0);
+        let entropy = Tensor::stack(&played.entropy, 0).mean(Kind::Float);
+        let pg = -(&logp * &adv).sum(Kind::Float) / n as f64;
+        let loss = &pg - &entropy * tc.entropy;
+        optim.rms.zero_grad();
+        loss.backward();
+        let grad_norm = optim.rms.clip_grad_norm(tc.grad_clip_norm);
+        optim.rms.step(tc.lr);
+        pos.step += 1;
+        pos.epoch = pos.step / per_epoch;
+        pos.batch = pos.step % per_epoch;
+
+        let ep = played.episode_rewards();
+        let mut counts = [0u64; Action::COUNT];
+        for a in played.actions.iter().flatten() {
+            counts[a.index() as usize] += 1;
+        }
+        let mean_reward = ep.iter().sum::<f64>() / n as f64;
+        log(serde_json::json!({
+            "kind": "train", "step": pos.step, "epoch": epoch, "lr": tc.lr,
+            "reward": mean_reward,
+            "final_reward": played.scores.iter().map(|s| s[t_max].reward).sum::<f64>() / n as f64,
+            "loss": loss.double_value(&[]), "entropy": entropy.double_value(&[]),
+            "grad_norm": grad_norm, "actions": counts,
+            "step_seconds": t0.elapsed().as_secs_f64(),
+        }))?;
+        bar.set_message(format!("reward {mean_reward:+.2}"));
+        bar.inc(1);
+
+        let stop = opts.stop_after.is_some_and(|s| pos.step >= s);
+        if pos.step % tc.val_every == 0 || pos.step == updates {
+            let v = val_round(
+                &mut env, &net, &val_set, tc.envs, device, &mut pos, &best, &vs, &refs, &mut log,
+            )?;
+            if v.is_some() {
+                best_val = v;
+            }
+        }
+        if stop || pos.step % opts.checkpoint_every.max(1) == 0 || pos.step == updates {
+            checkpoint::save(&last, &vs, Some(&optim), &pos)?;
+        }
+        if stop && pos.step < updates {
+            finished = false;
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    if best_val.is_none() && best.is_file() {
+        // The best update was before a resume: score its checkpoint again.
+        let vs_best = nn::VarStore::new(device);
+        let net_best = PolicyNet::new(&vs_best, &cfg)?;
+        checkpoint::load(&best, &vs_best, None)?;
+        best_val = Some(evaluate(
+            &mut env,
+            Some(&net_best),
+            &val_set,
+            tc.envs,
+            &mut |_, _| Ok(None),
+            device,
+        )?);
+    }
+    Ok(PolicyTrainReport {
+        run_dir: opts.out.clone(),
+        stage: 2,
+        updates: pos.step,
+        finished,
+        best_update: pos.best_epoch,
+        val_reward: best_val.as_ref().map_or(f64::NAN, |v| v.reward),
+        val_reward_random: refs.random.reward,
+        val_reward_shortest: refs.shortest.reward,
+        val: best_val,
+        references: refs,
+        train_instances: train_set.len(),
+        val_instances: val_set.len(),
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Scores the greedy policy on val, logs it, and keeps it as the best checkpoint when its
+/// mean reward is the highest so far (returned then).
+#[allow(clippy::too_many_arguments)]
+fn val_round(
+    env: &mut VecEnv,
+    net: &PolicyNet,
+    val_set: &[InstanceRecord],
+    envs: usize,
+    device: Device,
+    pos: &mut Position,
+    best: &Path,
+    vs: &nn::VarStore,
+    refs: &References,
+    log: &mut dyn FnMut(serde_json::Value) -> Result<()>,
+) -> Result<Option<PolicyEval>> {
+    let val = evaluate(env, Some(net), val_set, envs, &mut |_, _| Ok(None), device)?;
+    // The first round (the initial policy, update 0) sets the bar; rewards may be below any
+    // fixed sentinel. `best_epoch` holds the update of the best policy.
+    let improved = pos.step == 0 || val.reward > pos.best_score;
+    if improved {
+        pos.best_score = val.reward;
+        pos.best_epoch = pos.step;
+        checkpoint::save(best, vs, None, pos)?;
+    }
+    tracing::info!(
+        update = pos.step,
+        reward = val.reward,
+        best = improved,
+        "validation"
+    );
+    log(serde_json::json!({
+        "kind": "val", "step": pos.step, "reward": val.reward, "final_reward": val.final_reward,
+        "class_acc": val.class_acc, "box_iou": val.box_iou, "mask_iou": val.mask_iou,
+        "collision_rate": val.collision_rate, "action_distribution": val.action_distribution,
+        "best": improved, "random_reward": refs.random.reward, "shortest_reward": refs.shortest.reward,
+    }))?;
+    Ok(improved.then_some(val))
+}
+
+/// Keeps the lines of `metrics.jsonl` up to update `step` (a resumed run redoes the rest).
+fn trim_metrics(path: &Path, step: u64) -> Result<()> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(());
+    };
+    let kept: String = text
+        .lines()
+        .filter(|l| {
+            serde_json::from_str::<serde_json::Value>(l)
+                .ok()
+                .and_then(|v| v["step"].as_u64())
+                .is_some_and(|s| s <= step)
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(path, kept).map_err(|e| io_err(path, e))
+}
+
+/// Loads a trained policy (a checkpoint, or a run directory's best) with its config.
+pub fn load_policy(
+    policy: &Path,
+    device: Device,
+) -> Result<(nn::VarStore, PolicyNet, PathBuf, PolicyTrainOptions)> {
+    let ckpt = crate::train::checkpoint_path(policy);
+    let dir = crate::train::run_dir_of(&ckpt)
+        .ok_or_else(|| io_err(&ckpt, "not inside a run directory (RUN/checkpoints/…)"))?;
+    let run = read_run(dir)?;
+    let cfg = PolicyConfig::load(dir.join("config.json"))?;
+    let vs = nn::VarStore::new(device);
+    let net = PolicyNet::new(&vs, &cfg)?;
+    checkpoint::load(&ckpt, &vs, None)?;
+    Ok((vs, net, ckpt, run))
+}
