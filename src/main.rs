@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 mod commands;
+mod pipeline;
 
 const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("EVR_GIT_HASH"), ")");
 
@@ -47,7 +48,7 @@ enum Command {
     /// Run a trained perception model over a split and write its predictions table.
     Predict(commands::predict::Args),
     Eval(commands::eval::Args),
-    /// The whole pipeline on a profile, as far as it is built (generate, verify, stats).
+    /// The whole benchmark on a profile: generate, train (stages 1–3), roll out, predict, Table 1.
     Reproduce(commands::reproduce::Args),
     /// Benchmarks (last output line is one JSON object).
     Bench(commands::bench::Args),

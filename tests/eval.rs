@@ -3,9 +3,11 @@
 use evr_generator::bbox::PixelBox;
 use evr_generator::categories::Category;
 use evr_generator::profile::{Profile, Split};
+use evr_generator::shards::manifest::sha256_file;
 use evr_generator::shards::synth::{synthetic_instance, write_synthetic_dataset};
 use evr_generator::shards::{
-    EpisodeRecord, InstanceRecord, PathKind, PredictionRecord, Rle, ShardWriter, WriterOptions,
+    EpisodeRecord, InstanceRecord, MANIFEST_FILE, Manifest, PathKind, PredictionRecord, Rle,
+    RolloutInfo, ShardWriter, WriterOptions,
 };
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -110,6 +112,32 @@ fn write_table(
     dir.join(&files[0].name)
 }
 
+/// A rollout directory of `data`'s test instances as `evr rollout` lays it out: one active
+/// episode each (the shortest episode's frames, every action backward, the distance constant).
+fn write_rollout(p: &Profile, dir: &Path, data: &Path) {
+    let opts = WriterOptions::from_config(&p.shards);
+    let stem = "episodes-test-active-0000";
+    let mut w = ShardWriter::<EpisodeRecord>::with_stem(dir, Split::Test, stem, opts).unwrap();
+    for n in 0..PER_SPLIT {
+        let (_, eps) = synthetic_instance(p, Split::Test, n).unwrap();
+        let mut e = eps[0].clone();
+        e.episode_id = format!("{}/active-0", e.instance_id);
+        e.path_kind = PathKind::Active;
+        e.actions = vec![1; e.actions.len()];
+        e.distance_m = vec![4.0; e.distance_m.len()];
+        w.append(e).unwrap();
+    }
+    let mut m = Manifest::new(p);
+    m.add_files(w.finish().unwrap());
+    m.rollout = Some(RolloutInfo {
+        policy: "policy.pt".into(),
+        policy_sha256: "0".repeat(64),
+        source_manifest_sha256: sha256_file(&data.join(MANIFEST_FILE)).unwrap(),
+        actions: "greedy".into(),
+    });
+    m.save_dir(dir).unwrap();
+}
+
 fn cell(m: &Value, row: &str, metric: &str, group: &str) -> f64 {
     let r = m["rows"]
         .as_array()
@@ -162,8 +190,10 @@ fn eval_recomputes_table1_from_saved_predictions() {
             {"name": "SP/RP", "predictions": "pred/rp-00000.parquet"},
         ],
         "bootstrap": {"resamples": 200, "seed": 7},
+        "rollout": "../rollout",
     });
     std::fs::write(run.join("rows.json"), rows.to_string()).unwrap();
+    write_rollout(&p, &base.join("rollout"), &data);
 
     let o = evr(&["eval", "--run", run.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -192,6 +222,35 @@ fn eval_recomputes_table1_from_saved_predictions() {
             "{f} not listed"
         );
     }
+    // The paper's figures, PNG and SVG, embedded in the report.
+    let md = std::fs::read_to_string(results.join("report.md")).unwrap();
+    for stem in [
+        "fig_steps_hard",
+        "fig_category_gain",
+        "fig_actions",
+        "fig_distance",
+    ] {
+        for ext in ["png", "svg"] {
+            let f = format!("{stem}.{ext}");
+            assert!(results.join(&f).is_file(), "{f} missing: {md}");
+            let listed = line["files"].as_array().unwrap();
+            assert!(listed.iter().any(|x| x.as_str().unwrap().ends_with(&f)));
+        }
+        assert!(
+            md.contains(&format!("]({stem}.png)")),
+            "{stem} not embedded: {md}"
+        );
+    }
+    let img = image::open(results.join("fig_actions.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(
+        img.dimensions(),
+        (2 * 700 + 170, 500),
+        "shortest and active panels"
+    );
+    assert!(img.pixels().any(|p| p.0 != [255, 255, 255]));
+    assert!(!md.contains("Note: rows.json names no `rollout`"), "{md}");
     let left: Vec<_> = std::fs::read_dir(&results)
         .unwrap()
         .filter_map(|e| e.ok())
@@ -299,6 +358,28 @@ fn eval_recomputes_table1_from_saved_predictions() {
     };
     let r = run.to_str().unwrap();
     one_line_error(&["eval", "--run", r, "--step", "11"], "--step 11");
+    // A rollout that is not one fails before scoring; without a rollout the path figures
+    // still show the dataset's paths, and the report says what is missing.
+    let mut not_rollout = rows.clone();
+    not_rollout["rollout"] = "../data".into();
+    std::fs::write(run.join("rows.json"), not_rollout.to_string()).unwrap();
+    one_line_error(&["eval", "--run", r], "rows.json: field `rollout`: ");
+    let mut no_rollout = rows.clone();
+    no_rollout.as_object_mut().unwrap().remove("rollout");
+    std::fs::write(run.join("rows.json"), no_rollout.to_string()).unwrap();
+    let o = evr(&["eval", "--run", r]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(results.join("report.md")).unwrap();
+    assert!(md.contains("Note: rows.json names no `rollout`"), "{md}");
+    assert!(results.join("fig_distance.png").is_file());
+    let img = image::open(results.join("fig_actions.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(
+        img.dimensions(),
+        (700 + 170, 500),
+        "the shortest panel alone"
+    );
     let bad = base.join("bad");
     std::fs::create_dir_all(&bad).unwrap();
     one_line_error(

@@ -20,7 +20,7 @@ const EASY: RGBColor = RGBColor(31, 119, 180);
 const HARD: RGBColor = RGBColor(255, 127, 14);
 
 /// Registers the sans-serif font once; the error names where it was looked for.
-fn ensure_font(out: &Path) -> Result<()> {
+pub(crate) fn ensure_font(out: &Path) -> Result<()> {
     static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let mut tried: Vec<PathBuf> = std::env::var_os("EVR_FONT")
@@ -59,7 +59,7 @@ fn fig_err(out: &Path) -> impl Fn(String) -> Error + '_ {
 }
 
 /// An x-y chart of `f64` ranges on `area` with the house style: caption, mesh, axis labels.
-fn line_chart<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn line_chart<'a, DB: DrawingBackend + 'a>(
     area: &'a DrawingArea<DB, plotters::coord::Shift>,
     caption: &str,
     x: std::ops::Range<f64>,
@@ -81,8 +81,17 @@ fn line_chart<'a, DB: DrawingBackend + 'a>(
         .caption(caption, ("sans-serif", 18))
         .build_cartesian_2d(x, y)
         .map_err(|e| err(e.to_string()))?;
+    // Steps, epochs and updates are whole numbers: no "2.0" under the axis.
+    let whole = |x: &f64| {
+        if x.fract() == 0.0 {
+            format!("{x:.0}")
+        } else {
+            format!("{x}")
+        }
+    };
     c.configure_mesh()
         .x_desc(x_desc)
+        .x_label_formatter(&whole)
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| err(e.to_string()))?;
@@ -90,7 +99,7 @@ fn line_chart<'a, DB: DrawingBackend + 'a>(
 }
 
 /// Draws the series labels of `c` in a framed box at `pos`.
-fn legend<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(
     c: &mut ChartContext<
         'a,
         DB,

@@ -11,6 +11,7 @@ pub mod error;
 pub mod figures;
 pub mod latex;
 pub mod metrics;
+pub mod paper_figures;
 pub mod predictions;
 pub mod protocol;
 pub mod results;

@@ -1,10 +1,12 @@
 //! The files of an evaluation in `DIR/results/`: the three LaTeX tables, `metrics.json` (every
 //! number with its interval and counts), `metrics.csv` (the same, flat), `scores.parquet` (every
-//! scored prediction, for outside analysis) and `report.md`. Every file is written to a
-//! temporary name and renamed, so a crash never leaves a half-written output.
+//! scored prediction, for outside analysis), the paper's figures (`paper_figures`, PNG + SVG)
+//! and `report.md`, which embeds them. Every file is written to a temporary name and renamed,
+//! so a crash never leaves a half-written output.
 use crate::bootstrap::Estimate;
 use crate::error::{Error, Result};
 use crate::latex;
+use crate::paper_figures::{self, FigureOutcome, PathSet};
 use crate::protocol::{Evaluation, Group, Metric, RowName};
 use crate::run::Computed;
 use arrow_array::{ArrayRef, Float32Array, RecordBatch, StringArray, UInt32Array};
@@ -18,8 +20,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// Writes every output into `dir` and returns their paths.
-pub fn write_all(dir: &Path, c: &Computed) -> Result<Vec<PathBuf>> {
+/// Writes every output into `dir` (the path figures from `paths`) and returns their paths.
+pub fn write_all(dir: &Path, c: &Computed, paths: &PathSet) -> Result<Vec<PathBuf>> {
     let e = &c.evaluation;
     let texts = [
         ("table1.tex", latex::table1(e)),
@@ -27,7 +29,6 @@ pub fn write_all(dir: &Path, c: &Computed) -> Result<Vec<PathBuf>> {
         ("category_table.tex", latex::category_table(e)),
         ("metrics.json", format!("{:#}\n", metrics_json(e))),
         ("metrics.csv", metrics_csv(e)),
-        ("report.md", report_md(e)),
     ];
     let mut files = Vec::new();
     for (name, text) in texts {
@@ -38,7 +39,36 @@ pub fn write_all(dir: &Path, c: &Computed) -> Result<Vec<PathBuf>> {
     let path = dir.join("scores.parquet");
     write_scores(&path, c)?;
     files.push(path);
+    // The figures after the tables (a drawing failure leaves the numbers written), the report
+    // last, since it embeds the figures.
+    let figures = paper_figures::draw_all(dir, e, paths)?;
+    for f in &figures {
+        files.extend(f.drawn.iter().flatten().cloned());
+    }
+    let path = dir.join("report.md");
+    write_atomic(&path, report_md(e, &figures).as_bytes())?;
+    files.push(path);
     Ok(files)
+}
+
+/// The report's figures section: each figure embedded (relative path, beside `report.md`)
+/// with its note, or the reason it was not drawn.
+pub fn figures_md(figures: &[FigureOutcome]) -> String {
+    let mut out = String::from(
+        "\n## Figures\n\nEach as PNG (embedded) and SVG beside it; no PDF is written (see \
+         docs/evaluation.md).\n",
+    );
+    for f in figures {
+        out += &format!("\n### {}\n\n", f.title);
+        match &f.drawn {
+            Ok(_) => out += &format!("![{}]({}.png) ([SVG]({}.svg))\n", f.title, f.stem, f.stem),
+            Err(why) => out += &format!("Not drawn: {why}.\n"),
+        }
+        if let Some(n) = &f.note {
+            out += &format!("\nNote: {n}.\n");
+        }
+    }
+    out
 }
 
 fn estimate(e: Option<&Estimate>) -> Value {
@@ -147,8 +177,9 @@ pub fn metrics_csv(e: &Evaluation) -> String {
     out
 }
 
-/// `report.md`: Table 1 (best in bold), the intervals, the differences and the rows' files.
-pub fn report_md(e: &Evaluation) -> String {
+/// `report.md`: Table 1 (best in bold), the intervals, the differences, the rows' files and
+/// the figures.
+pub fn report_md(e: &Evaluation, figures: &[FigureOutcome]) -> String {
     let mut out = format!(
         "# EVR evaluation: Table 1\n\nProfile `{}`, {} split, step {} of {}; dataset `{}` \
          (manifest sha256 `{}`). Percent; the best of each column in bold. Intervals: 95 % \
@@ -241,6 +272,7 @@ pub fn report_md(e: &Evaluation) -> String {
     out += "\nAMask-Occ-IoU leaves out instances whose target has no occluded pixels (counted \
             above). Rows with a passive test (PP/PP, SP/PP) see one frame: their step-0 \
             prediction stands at every step.\n";
+    out += &figures_md(figures);
     out
 }
 
@@ -344,7 +376,25 @@ mod tests {
             "{csv}"
         );
         assert!(csv.contains("\ndifference,AP/AP,PP/PP,box_iou,all,10,10,0.012,-0.003,0.02\n"));
-        let md = report_md(&e);
+        let figures = [
+            FigureOutcome {
+                stem: "fig_a",
+                title: "A",
+                drawn: Ok(vec!["fig_a.png".into()]),
+                note: Some("no active paths".into()),
+            },
+            FigureOutcome {
+                stem: "fig_b",
+                title: "B",
+                drawn: Err("no PP/PP row".into()),
+                note: None,
+            },
+        ];
+        let md = report_md(&e, &figures);
+        assert!(
+            md.contains("### A\n\n![A](fig_a.png) ([SVG](fig_a.svg))\n\nNote: no active paths.\n")
+        );
+        assert!(md.contains("### B\n\nNot drawn: no PP/PP row.\n"), "{md}");
         assert!(md.contains("| ActivePath | ActivePath | **"), "{md}");
         assert!(
             md.contains("| AP/AP − PP/PP | all | 10 | – | +1.2 [-0.3, +2.0] |"),

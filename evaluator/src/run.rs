@@ -3,10 +3,12 @@
 //! is retrained: saved predictions are the only input besides the dataset.
 use crate::bootstrap::Bootstrap;
 use crate::error::{Error, Result};
+use crate::paper_figures::{PathSet, load_trajectories};
 use crate::predictions::{ScoredStep, SplitTruth, load_truth, score_records};
 use crate::protocol::{self, DEFAULT_PAIRS, Evaluation, RowName};
+use evr_generator::profile::Split;
 use evr_generator::shards::manifest::sha256_file;
-use evr_generator::shards::{MANIFEST_FILE, Manifest, PredictionRecord, read_file};
+use evr_generator::shards::{MANIFEST_FILE, Manifest, PathKind, PredictionRecord, read_file};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -24,6 +26,7 @@ struct RunFile {
     pairs: Option<Vec<[String; 2]>>,
     #[serde(default)]
     bootstrap: Bootstrap,
+    rollout: Option<PathBuf>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -53,6 +56,9 @@ pub struct RunSpec {
     pub pairs: Vec<(RowName, RowName)>,
     /// Interval settings.
     pub bootstrap: Bootstrap,
+    /// The rollout directory (`evr rollout`) whose active paths the action and distance
+    /// figures show, if any (resolved against the run directory).
+    pub rollout: Option<PathBuf>,
 }
 
 /// Parses `rows.json` text; relative paths are taken from `dir`, `data` (if given) replaces
@@ -127,6 +133,7 @@ pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> 
         rows,
         pairs,
         bootstrap: f.bootstrap,
+        rollout: f.rollout.map(|r| dir.join(r)),
     })
 }
 
@@ -249,12 +256,62 @@ pub struct EvalReport {
     pub step: u32,
 }
 
+/// The manifest of the run's `rollout`, checked to be a rollout of the run's dataset (its
+/// active paths must start where the dataset's do); None without one. `origin` names
+/// `rows.json` in errors: a rollout named but unusable is an error, not a silent omission.
+pub fn check_rollout(spec: &RunSpec, origin: &Path) -> Result<Option<Manifest>> {
+    let Some(dir) = &spec.rollout else {
+        return Ok(None);
+    };
+    let err = |message: String| Error::RunField {
+        path: origin.to_path_buf(),
+        field: "rollout".into(),
+        message,
+    };
+    let m = Manifest::load_dir(dir).map_err(|e| err(e.to_string()))?;
+    let Some(info) = &m.rollout else {
+        return Err(err(format!(
+            "{} is not a rollout directory (its {MANIFEST_FILE} has no `rollout`)",
+            dir.display()
+        )));
+    };
+    let data = sha256_file(&spec.data.join(MANIFEST_FILE))?;
+    if info.source_manifest_sha256 != data {
+        return Err(err(format!(
+            "{} was rolled out from another dataset (source sha256 {}, {}'s is {data})",
+            dir.display(),
+            info.source_manifest_sha256,
+            spec.data.display()
+        )));
+    }
+    Ok(Some(m))
+}
+
+/// The episodes of `split` the path figures show: the dataset's shortest and random paths
+/// and, with a rollout (from [`check_rollout`]), its active ones. Only three columns are read.
+pub fn load_paths(spec: &RunSpec, rollout: Option<&Manifest>, split: Split) -> Result<PathSet> {
+    let data = Manifest::load_dir(&spec.data)?;
+    let passive = [PathKind::Shortest, PathKind::Random];
+    let mut kinds = load_trajectories(&spec.data, &data, split, &passive)?;
+    if let (Some(dir), Some(m)) = (&spec.rollout, rollout) {
+        kinds.extend(load_trajectories(dir, m, split, &[PathKind::Active])?);
+    }
+    Ok(PathSet {
+        split: Some(split),
+        kinds,
+        rollout: spec.rollout.clone(),
+    })
+}
+
 /// Loads the run, evaluates it and writes every output into `DIR/results/`.
 pub fn evaluate_run(o: &EvalOptions) -> Result<EvalReport> {
     let spec = load_run(&o.run, o.data.as_deref())?;
+    // Checked before scoring, so a wrong `rollout` fails in a second, not after the scoring.
+    let rollout = check_rollout(&spec, &o.run.join(RUN_FILE))?;
     let c = evaluate(&spec, o.step)?;
+    let paths = load_paths(&spec, rollout.as_ref(), c.evaluation.split)?;
     let results = o.run.join(RESULTS_DIR);
-    let files = crate::results::write_all(&results, &c)?;
+    let files = crate::results::write_all(&results, &c, &paths)?;
     Ok(EvalReport {
         results,
         files,
@@ -304,9 +361,11 @@ mod tests {
             ]
         );
         assert_eq!(s.bootstrap, Bootstrap::default());
+        assert_eq!(s.rollout, None);
         let s = parse_run(
             r#"{"rows": [{"name": "SP/SP", "predictions": "a"}, {"name": "SP/RP", "predictions": "b"}],
-                "pairs": [["SP/RP", "SP/SP"]], "bootstrap": {"resamples": 50}}"#,
+                "pairs": [["SP/RP", "SP/SP"]], "bootstrap": {"resamples": 50},
+                "rollout": "../rollout-test"}"#,
             Path::new("r"),
             Some(Path::new("d")),
             Path::new("r/rows.json"),
@@ -315,6 +374,7 @@ mod tests {
         assert_eq!(s.data, Path::new("d"));
         assert_eq!(s.pairs, [(RowName::SpRp, RowName::SpSp)]);
         assert_eq!((s.bootstrap.resamples, s.bootstrap.seed), (50, 0));
+        assert_eq!(s.rollout.as_deref(), Some(Path::new("r/../rollout-test")));
     }
 
     #[test]
