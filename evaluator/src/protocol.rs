@@ -493,7 +493,7 @@ pub fn pair(a: &RowScores, b: &RowScores, step: u32, bs: &Bootstrap) -> PairResu
 /// test (SP/SP − SP/PP), strategic moves (SP/SP − SP/RP, SP/AP − SP/RP), the learned policy
 /// against the oracle path (SP/AP − SP/SP), fine-tuning on active paths (AP/AP − SP/AP) and
 /// embodiment overall (AP/AP − PP/PP). Pairs with an absent row are skipped.
-pub const DEFAULT_PAIRS: [(RowName, RowName); 8] = [
+pub const DEFAULT_PAIRS: [(RowName, RowName); 9] = [
     (RowName::SpPp, RowName::PpPp),
     (RowName::SpPpStar, RowName::SpPp),
     (RowName::SpSp, RowName::SpPp),
@@ -501,6 +501,7 @@ pub const DEFAULT_PAIRS: [(RowName, RowName); 8] = [
     (RowName::SpAp, RowName::SpRp),
     (RowName::SpAp, RowName::SpSp),
     (RowName::ApAp, RowName::SpAp),
+    (RowName::ApAp, RowName::SpSp),
     (RowName::ApAp, RowName::PpPp),
 ];
 
