@@ -25,6 +25,7 @@ APT_PACKAGES=(
   libturbojpeg0-dev pkg-config                   # libjpeg-turbo for the shards' JPEG frames
   unzip ca-certificates
   fonts-dejavu-core                              # the figures' text (plotters, ab_glyph)
+  librsvg2-bin                                   # rsvg-convert: the figures' SVG → PDF
   texlive-latex-base texlive-latex-recommended texlive-latex-extra  # booktabs, multirow
 )
 missing=()

@@ -230,7 +230,9 @@ fn eval_recomputes_table1_from_saved_predictions() {
         "fig_actions",
         "fig_distance",
     ] {
-        for ext in ["png", "svg"] {
+        let pdf = std::fs::read(results.join(format!("{stem}.pdf"))).unwrap();
+        assert!(pdf.starts_with(b"%PDF"), "{stem}.pdf is not a PDF");
+        for ext in ["png", "svg", "pdf"] {
             let f = format!("{stem}.{ext}");
             assert!(results.join(&f).is_file(), "{f} missing: {md}");
             let listed = line["files"].as_array().unwrap();

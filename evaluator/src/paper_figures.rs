@@ -72,7 +72,37 @@ pub fn write_figure(f: &impl Figure, stem: &Path) -> Result<Vec<PathBuf>> {
         root.present().map_err(ferr(&svg))?;
     }
     write_atomic(&svg, text.as_bytes())?;
-    Ok(vec![png, svg])
+    let pdf = stem.with_extension("pdf");
+    svg_to_pdf(&svg, &pdf)?;
+    Ok(vec![png, svg, pdf])
+}
+
+/// The vector PDF of an SVG, by librsvg's `rsvg-convert` (Debian `librsvg2-bin`, installed by
+/// `scripts/setup.sh`): no PDF backend for plotters exists in the registry, and librsvg
+/// renders our SVG exactly as the PNG looks.
+fn svg_to_pdf(svg: &Path, pdf: &Path) -> Result<()> {
+    let err = |message: String| Error::Output {
+        path: pdf.to_path_buf(),
+        message,
+    };
+    let tmp = pdf.with_extension("tmp.pdf");
+    let out = std::process::Command::new("rsvg-convert")
+        .args(["-f", "pdf", "-o"])
+        .arg(&tmp)
+        .arg(svg)
+        .output()
+        .map_err(|e| {
+            err(format!(
+                "cannot run rsvg-convert ({e}): install librsvg2-bin (scripts/setup.sh does)"
+            ))
+        })?;
+    if !out.status.success() {
+        return Err(err(format!(
+            "rsvg-convert failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    std::fs::rename(&tmp, pdf).map_err(|e| err(e.to_string()))
 }
 
 /// One colour per Table 1 row, the same in every figure.
@@ -762,7 +792,7 @@ fn outcome<F: Figure>(
     let drawn = match data {
         Ok(f) => Ok(write_figure(&f, &base)?),
         Err(why) => {
-            for ext in ["png", "svg"] {
+            for ext in ["png", "svg", "pdf"] {
                 let _ = std::fs::remove_file(base.with_extension(ext));
             }
             Err(why)

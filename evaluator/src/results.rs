@@ -61,7 +61,12 @@ pub fn figures_md(figures: &[FigureOutcome]) -> String {
     for f in figures {
         out += &format!("\n### {}\n\n", f.title);
         match &f.drawn {
-            Ok(_) => out += &format!("![{}]({}.png) ([SVG]({}.svg))\n", f.title, f.stem, f.stem),
+            Ok(_) => {
+                out += &format!(
+                    "![{}]({}.png) ([SVG]({}.svg), [PDF]({}.pdf))\n",
+                    f.title, f.stem, f.stem, f.stem
+                )
+            }
             Err(why) => out += &format!("Not drawn: {why}.\n"),
         }
         if let Some(n) = &f.note {
@@ -392,7 +397,7 @@ mod tests {
         ];
         let md = report_md(&e, &figures);
         assert!(
-            md.contains("### A\n\n![A](fig_a.png) ([SVG](fig_a.svg))\n\nNote: no active paths.\n")
+            md.contains("### A\n\n![A](fig_a.png) ([SVG](fig_a.svg), [PDF](fig_a.pdf))\n\nNote: no active paths.\n")
         );
         assert!(md.contains("### B\n\nNot drawn: no PP/PP row.\n"), "{md}");
         assert!(md.contains("| ActivePath | ActivePath | **"), "{md}");
