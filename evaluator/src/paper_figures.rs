@@ -870,11 +870,14 @@ mod tests {
         d
     }
 
-    /// Draws `f` into a fresh folder and returns the PNG's pixels; the SVG has the same size.
+    /// Draws `f` into a fresh folder and returns the PNG's pixels; the SVG has the same size and
+    /// the PDF is one.
     fn render(f: &impl Figure, name: &str) -> image::RgbImage {
         let dir = tmp(name);
         let files = write_figure(f, &dir.join(name)).unwrap();
-        assert_eq!(files.len(), 2);
+        assert_eq!(files.len(), 3);
+        let pdf = std::fs::read(&files[2]).unwrap();
+        assert!(pdf.starts_with(b"%PDF"), "{name}.pdf");
         let img = image::open(&files[0]).unwrap().to_rgb8();
         let (w, h) = f.size();
         assert_eq!(img.dimensions(), (w, h));
