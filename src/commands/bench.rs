@@ -60,19 +60,8 @@ enum What {
     /// The perception loader: decoded frames/s and episodes/s, training steps on preloaded
     /// batches against steps through the loader, and pyarrow + Pillow on the same shards.
     Loader {
-        /// Profile (name or path): without --data, a scratch dataset of its first --houses
-        /// train houses is generated (and reused while it exists).
-        #[arg(long, default_value = "ci")]
-        profile: String,
-        /// An existing dataset directory instead of the scratch one.
-        #[arg(long)]
-        data: Option<std::path::PathBuf>,
-        /// Train houses of the scratch dataset.
-        #[arg(long, default_value_t = 4)]
-        houses: usize,
-        /// Scratch folder (the dataset goes to <out>/<profile>).
-        #[arg(long, default_value = "/tmp/evr-bench-loader")]
-        out: std::path::PathBuf,
+        #[command(flatten)]
+        dataset: BenchData,
         /// Model config (default manifests/models/<profile>.json).
         #[arg(long)]
         config: Option<std::path::PathBuf>,
@@ -100,19 +89,8 @@ enum What {
     /// The stage-2 environment: episodes stepped together with live rendering, perception and
     /// policy inference (random weights), timed per part.
     Env {
-        /// Profile (name or path): without --data, the loader benchmark's scratch dataset of its
-        /// first --houses train houses (generated once).
-        #[arg(long, default_value = "ci")]
-        profile: String,
-        /// An existing dataset directory instead of the scratch one.
-        #[arg(long)]
-        data: Option<std::path::PathBuf>,
-        /// Train houses of the scratch dataset.
-        #[arg(long, default_value_t = 4)]
-        houses: usize,
-        /// Scratch folder (the dataset goes to <out>/<profile>).
-        #[arg(long, default_value = "/tmp/evr-bench-loader")]
-        out: std::path::PathBuf,
+        #[command(flatten)]
+        dataset: BenchData,
         /// Perception config (default manifests/models/<profile>.json).
         #[arg(long)]
         config: Option<std::path::PathBuf>,
@@ -157,6 +135,38 @@ enum What {
     },
 }
 
+/// The dataset a trainer benchmark reads: `--data DIR`, or a scratch dataset of a profile's
+/// first `--houses` train houses, generated once into `<out>/<profile>`.
+#[derive(clap::Args)]
+struct BenchData {
+    /// Profile (name or path): its configs, and the scratch dataset's houses and sizes.
+    #[arg(long, default_value = "ci")]
+    profile: String,
+    /// An existing dataset directory instead of the scratch one.
+    #[arg(long)]
+    data: Option<std::path::PathBuf>,
+    /// Train houses of the scratch dataset.
+    #[arg(long, default_value_t = 4)]
+    houses: usize,
+    /// Scratch folder (the dataset goes to <out>/<profile>).
+    #[arg(long, default_value = "/tmp/evr-bench-loader")]
+    out: std::path::PathBuf,
+}
+
+impl BenchData {
+    /// The dataset directory (generating the scratch one if needed).
+    fn dir(
+        &self,
+        render: &super::render::RenderArgs,
+        manifests: &Path,
+    ) -> Result<std::path::PathBuf> {
+        match &self.data {
+            Some(d) => Ok(d.clone()),
+            None => scratch_dataset(&self.profile, self.houses, &self.out, render, manifests),
+        }
+    }
+}
+
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     match a.what {
@@ -180,10 +190,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             render,
         } => generate_bench(&profile, houses, &out, workers, &render, manifests),
         What::Loader {
-            profile,
-            data,
-            houses,
-            out,
+            dataset,
             config,
             batch,
             threads,
@@ -193,10 +200,8 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             no_peer,
             render,
         } => {
-            let data = match data {
-                Some(d) => d,
-                None => scratch_dataset(&profile, houses, &out, &render, manifests)?,
-            };
+            let data = dataset.dir(&render, manifests)?;
+            let profile = dataset.profile;
             let config =
                 config.unwrap_or_else(|| manifests.join("models").join(format!("{profile}.json")));
             let mut r = serde_json::to_value(evr_trainer::bench::loader_bench(
@@ -222,10 +227,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             Ok(())
         }
         What::Env {
-            profile,
-            data,
-            houses,
-            out,
+            dataset,
             config,
             policy_config,
             envs,
@@ -235,10 +237,8 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             device,
             render,
         } => {
-            let data = match data {
-                Some(d) => d,
-                None => scratch_dataset(&profile, houses, &out, &render, manifests)?,
-            };
+            let data = dataset.dir(&render, manifests)?;
+            let profile = dataset.profile;
             let file = format!("{profile}.json");
             let r = evr_trainer::bench::env_bench(&evr_trainer::bench::EnvBenchOptions {
                 data,
