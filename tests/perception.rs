@@ -141,28 +141,6 @@ fn broken_shards_fail_with_the_file_named() {
     std::fs::remove_dir_all(&d).ok();
 }
 
-fn train_args<'a>(data: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut v = vec![
-        "train",
-        "--stage",
-        "1",
-        "--paths",
-        "shortest",
-        "--data",
-        s(data),
-        "--config",
-        FIXTURE_MODEL,
-        "--out",
-        s(out),
-        "--threads",
-        "2",
-        "--seed",
-        "3",
-    ];
-    v.extend_from_slice(extra);
-    v
-}
-
 #[test]
 fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
     let out = tmp("overfit");

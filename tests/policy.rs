@@ -140,25 +140,7 @@ fn perception() -> &'static Path {
     static R: OnceLock<PathBuf> = OnceLock::new();
     R.get_or_init(|| {
         let out = tmp("perception");
-        ok(&[
-            "train",
-            "--stage",
-            "1",
-            "--paths",
-            "shortest",
-            "--data",
-            s(fixture()),
-            "--config",
-            FIXTURE_MODEL,
-            "--out",
-            s(&out),
-            "--threads",
-            "2",
-            "--seed",
-            "3",
-            "--epochs",
-            "2",
-        ]);
+        ok(&train_args(fixture(), &out, &["--epochs", "2"]));
         out
     })
 }

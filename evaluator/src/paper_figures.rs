@@ -239,11 +239,12 @@ fn draw_curve<DB: DrawingBackend>(
     out: &Path,
 ) -> Result<()> {
     let err = ferr(out);
+    // Runs of defined values, split where a step has none.
     let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
     for (t, v) in curve.iter().enumerate() {
-        match v {
-            Some(v) => segments.last_mut().unwrap().push((t as f64, *v)),
-            None => segments.push(Vec::new()),
+        match (v, segments.last_mut()) {
+            (Some(v), Some(seg)) => seg.push((t as f64, *v)),
+            _ => segments.push(Vec::new()),
         }
     }
     let style = col.stroke_width(2);

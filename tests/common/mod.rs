@@ -119,3 +119,27 @@ pub fn kill_resume_and_compare(args: &[&str], run: &Path, reference: &Path) {
         "metrics.jsonl differs"
     );
 }
+
+/// `evr train` arguments of a fixture stage-1 run on shortest paths (seed 3, 2 threads) into
+/// `out`, followed by `extra`.
+pub fn train_args<'a>(data: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec![
+        "train",
+        "--stage",
+        "1",
+        "--paths",
+        "shortest",
+        "--data",
+        s(data),
+        "--config",
+        FIXTURE_MODEL,
+        "--out",
+        s(out),
+        "--threads",
+        "2",
+        "--seed",
+        "3",
+    ];
+    v.extend_from_slice(extra);
+    v
+}
