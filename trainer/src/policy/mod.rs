@@ -23,9 +23,8 @@ pub enum Chooser<'a> {
     Greedy,
     /// Sampled from the policy's distribution with this stream (training).
     Sample(&'a mut Rng),
-    /// Uniformly random actions (the random-policy reference).
-    Uniform(&'a mut Rng),
-    /// Fixed paths, T actions per episode (the shortest-path reference, replay tests).
+    /// Fixed paths, T actions per episode (the random-policy and shortest-path references,
+    /// replay tests).
     Given(&'a [Vec<Action>]),
 }
 
@@ -90,9 +89,6 @@ pub fn play(
     for t in 0..t_max {
         let actions: Vec<Action> = match (&mut chooser, net, state.as_mut()) {
             (Chooser::Given(paths), _, _) => paths.iter().map(|p| p[t]).collect(),
-            (Chooser::Uniform(rng), _, _) => (0..n)
-                .map(|_| Action::ALL[rng.below(Action::COUNT)])
-                .collect(),
             (c, Some(p), Some(st)) => {
                 let t0 = Instant::now();
                 let (logits, hidden) = p.step(&obs.policy_input, st, train)?;
