@@ -23,11 +23,16 @@ fn repo(p: &str) -> PathBuf {
 }
 
 fn env_for(data: &Path, workers: usize) -> VecEnv {
-    let profile = Manifest::load_dir(data).unwrap().profile;
     let cfg = ModelConfig::load(repo(FIXTURE_MODEL)).unwrap();
-    let pcfg = PolicyConfig::load(repo(FIXTURE_POLICY)).unwrap();
     let vs = nn::VarStore::new(Device::Cpu);
-    let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+    TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+    env_with(data, workers, &vs, &cfg)
+}
+
+/// An environment around the perception weights of `vs`.
+fn env_with(data: &Path, workers: usize, vs: &nn::VarStore, cfg: &ModelConfig) -> VecEnv {
+    let profile = Manifest::load_dir(data).unwrap().profile;
+    let pcfg = PolicyConfig::load(repo(FIXTURE_POLICY)).unwrap();
     VecEnv::new(
         EnvOptions {
             profile,
@@ -37,7 +42,8 @@ fn env_for(data: &Path, workers: usize) -> VecEnv {
             policy_input: pcfg.input,
             reward: pcfg.reward,
         },
-        model,
+        vs,
+        cfg,
     )
     .unwrap()
 }
@@ -133,6 +139,46 @@ fn the_environment_replays_stored_shortest_paths_byte_for_byte() {
     for (a, b) in played.episode_rewards().iter().zip(&rewards) {
         assert!((a - b).abs() < 1e-9);
     }
+}
+
+#[test]
+fn the_scores_do_not_depend_on_how_episodes_are_split_over_workers() {
+    // One worker perceives the whole vector on the main thread; three perceive blocks of
+    // 1, 2 and 2 episodes on their own threads with one libtorch thread each.
+    let data = fixture();
+    let (_, instances) = read_instances(data, Split::Train).unwrap();
+    let insts: Vec<_> = instances.iter().take(5).cloned().collect();
+    let cfg = ModelConfig::load(repo(FIXTURE_MODEL)).unwrap();
+    let vs = nn::VarStore::new(Device::Cpu);
+    TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+    let paths: Vec<Vec<Action>> = (0..insts.len())
+        .map(|i| {
+            (0..20)
+                .map(|t| Action::ALL[(i + t) % Action::COUNT])
+                .collect()
+        })
+        .collect();
+    let run = |workers: usize| {
+        let mut env = env_with(data, workers, &vs, &cfg);
+        let played = play(
+            &mut env,
+            None,
+            &insts,
+            Chooser::Given(&paths),
+            false,
+            Device::Cpu,
+        )
+        .unwrap();
+        (played.scores, played.rewards)
+    };
+    let (one, three) = (run(1), run(3));
+    assert!(
+        one.0
+            .iter()
+            .flatten()
+            .any(|s| s.mask_iou > 0.0 || s.box_iou > 0.0)
+    );
+    assert_eq!(one, three, "scores and rewards, bit for bit");
 }
 
 /// A tiny stage-1 perception on the fixture (shared by the policy tests).

@@ -217,7 +217,7 @@ pub fn env_bench(o: &EnvBenchOptions) -> Result<EnvBench> {
     }
     tch::manual_seed(0);
     let vs = nn::VarStore::new(device);
-    let perception = TemporalMaskRcnn::new(&vs, &cfg)?;
+    TemporalMaskRcnn::new(&vs, &cfg)?;
     let pvs = nn::VarStore::new(device);
     let net = PolicyNet::new(&pvs, &pcfg)?;
     let canvas = evr_generator::canvas::Canvas::of(&manifest.profile.camera);
@@ -230,7 +230,8 @@ pub fn env_bench(o: &EnvBenchOptions) -> Result<EnvBench> {
             policy_input: pcfg.input,
             reward: pcfg.reward,
         },
-        perception,
+        &vs,
+        &cfg,
     )?;
     let vector = |r: usize| -> Vec<_> {
         (0..envs)

@@ -143,7 +143,13 @@ impl RoiAlign {
             let maps = input.index_select(0, &Tensor::from_slice(&idx).to_device(opts.1));
             // interpolation 0 = bilinear, padding 1 = border, align_corners = false.
             let samples = maps.f_grid_sampler_2d(&grid, 0, 1, false)? * mask;
-            pieces.push(samples.avg_pool2d([nh, nw], [nh, nw], [0, 0], false, true, None::<i64>));
+            // One sample per bin (small maps, e.g. every box of the ci model) needs no pooling:
+            // the 1x1 average is the sample itself, bit for bit.
+            pieces.push(if (nh, nw) == (1, 1) {
+                samples
+            } else {
+                samples.avg_pool2d([nh, nw], [nh, nw], [0, 0], false, true, None::<i64>)
+            });
             order.extend(g.members.iter().map(|&b| b as i64));
         }
         if !empty.is_empty() {

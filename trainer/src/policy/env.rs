@@ -4,13 +4,14 @@
 //! R_t = r_t − r_{t−1} with r_t = λ_c·Acc_t + λ_b·IoU^box_t + λ_m·IoU^mask_t, scored against the
 //! instance's first-frame ground truth with the generator's one box and mask IoU.
 //!
-//! Episodes are spread over worker threads, each with its own render device and its own
-//! uploaded scenes; perception runs once per step on the whole vector. Frames reach the
+//! Episodes are spread over worker threads in contiguous blocks; each worker has its own render
+//! device, uploaded scenes and copy of the perception, and renders and perceives its block on
+//! one libtorch thread (the workers' rendering and inference overlap). Frames reach the
 //! perception as raw renders (the shards store them as JPEG; the difference is the codec's
 //! error at q90) through the same resize the loader uses.
 use super::config::RewardWeights;
 use crate::data::frames_to_input;
-use crate::model::config::InputConfig;
+use crate::model::config::{InputConfig, ModelConfig};
 use crate::model::{State, TemporalMaskRcnn};
 use crate::train::validate::{RowPrediction, rows_on_canvas};
 use crate::{Error, Result};
@@ -28,7 +29,7 @@ use evr_generator::world::World;
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Kind, Tensor, nn};
 
 /// One step's scores of an episode against its first frame's ground truth.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,6 +115,13 @@ pub struct EnvOptions {
 struct Worker {
     renderer: Renderer,
     scenes: HashMap<String, GpuScene>,
+    /// This worker's copy of the frozen perception (libtorch modules are not shared across
+    /// threads).
+    perception: TemporalMaskRcnn,
+    /// The perception's state of this worker's block of episodes.
+    pstate: Option<State>,
+    /// b_0 of the block at the perception's input size [n,4].
+    b0: Tensor,
 }
 
 impl Worker {
@@ -138,6 +146,112 @@ impl Worker {
         let gs = &self.scenes[&world.house.id];
         Ok(self.renderer.render(gs, cam, &pose, target)?)
     }
+
+    /// One reset or step of this worker's block: renders the poses, makes the perception's and
+    /// the policy's inputs, runs the perception on the block and scores it. At a reset
+    /// (`Job::gt_mask` is None) the target's masks are rendered too and frame 0's amodal mask
+    /// becomes the ground truth.
+    fn run(&mut self, jobs: &[Job<'_>], ctx: &StepContext) -> Result<BlockOut> {
+        let t0 = Instant::now();
+        let reset = jobs.iter().any(|j| j.gt_mask.is_none());
+        let mut frames = Vec::with_capacity(jobs.len());
+        let mut gt_masks = Vec::new();
+        for j in jobs {
+            let f = self.render(j.world, &ctx.camera, j.pose, reset.then_some(j.object_id))?;
+            if reset {
+                let m = f.target.as_ref().ok_or_else(|| {
+                    Error::Shape("frame 0 rendered without the target's masks".into())
+                })?;
+                gt_masks.push(m.amodal.clone());
+            }
+            frames.push(f.rgb);
+        }
+        let render_s = t0.elapsed().as_secs_f64();
+
+        let t1 = Instant::now();
+        let (w, h) = (ctx.canvas.width as i64, ctx.canvas.height as i64);
+        let n = jobs.len() as i64;
+        let input = self.perception.config().input;
+        let raw = Tensor::from_slice(&frames.concat()).view([n, h, w, 3]);
+        let x = frames_to_input(&raw, &input, ctx.device)?;
+        let policy_input = if input == ctx.policy_input {
+            x.shallow_clone()
+        } else {
+            frames_to_input(&raw, &ctx.policy_input, ctx.device)?
+        };
+        if reset {
+            let (sx, sy) = (
+                input.width as f32 / ctx.canvas.width as f32,
+                input.height as f32 / ctx.canvas.height as f32,
+            );
+            let b0: Vec<f32> = jobs
+                .iter()
+                .flat_map(|j| j.b0.scaled(sx, sy).to_array())
+                .collect();
+            self.b0 = Tensor::from_slice(&b0).view([n, 4]).to_device(ctx.device);
+            self.pstate = Some(self.perception.init_state(n));
+        }
+        let state = self
+            .pstate
+            .take()
+            .ok_or_else(|| Error::Shape("step before reset".into()))?;
+        let (state, pred) = self.perception.step(&state, &x, &self.b0)?;
+        self.pstate = Some(state);
+        let rows = rows_on_canvas(&pred, &input, &ctx.canvas)?;
+        let scores = rows
+            .iter()
+            .zip(jobs)
+            .enumerate()
+            .map(|(k, (r, j))| {
+                let gt = match j.gt_mask {
+                    Some(m) => m,
+                    None => gt_masks
+                        .get(k)
+                        .ok_or_else(|| Error::Shape("a reset frame has no target mask".into()))?,
+                };
+                Ok(score(r, j.class, j.amodal_box, gt, &ctx.reward))
+            })
+            .collect::<Result<_>>()?;
+        Ok(BlockOut {
+            frames,
+            gt_masks,
+            policy_input,
+            scores,
+            render_s,
+            perception_s: t1.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// What a worker needs of one episode for a reset or a step.
+struct Job<'a> {
+    world: &'a World,
+    pose: Pose,
+    object_id: u32,
+    class: usize,
+    b0: PixelBox,
+    amodal_box: &'a PixelBox,
+    /// Frame 0's amodal mask; None at a reset, which renders it.
+    gt_mask: Option<&'a Mask>,
+}
+
+/// What every worker shares in a step.
+struct StepContext {
+    camera: evr_generator::camera::CameraConfig,
+    canvas: Canvas,
+    policy_input: InputConfig,
+    device: Device,
+    reward: RewardWeights,
+}
+
+/// A worker's results for its block.
+struct BlockOut {
+    frames: Vec<Vec<u8>>,
+    gt_masks: Vec<Mask>,
+    policy_input: Tensor,
+    scores: Vec<Score>,
+    render_s: f64,
+    perception_s: f64,
 }
 
 struct Episode {
@@ -153,12 +267,9 @@ struct Episode {
 pub struct VecEnv {
     opts: EnvOptions,
     canvas: Canvas,
-    perception: TemporalMaskRcnn,
     workers: Vec<Worker>,
     worlds: HashMap<String, Arc<World>>,
     episodes: Vec<Episode>,
-    pstate: Option<State>,
-    b0: Tensor,
     first: Tensor,
     bmask: Tensor,
     frames: Vec<Vec<u8>>,
@@ -166,13 +277,23 @@ pub struct VecEnv {
 }
 
 impl VecEnv {
-    /// An environment around a frozen perception model.
-    pub fn new(opts: EnvOptions, perception: TemporalMaskRcnn) -> Result<VecEnv> {
+    /// An environment around a frozen perception model: the weights of `vs` (a
+    /// [`TemporalMaskRcnn`] built from `cfg`) are copied into one model per worker.
+    pub fn new(opts: EnvOptions, vs: &nn::VarStore, cfg: &ModelConfig) -> Result<VecEnv> {
         let workers = (0..opts.workers.max(1))
             .map(|_| {
+                let mut wvs = nn::VarStore::new(opts.device);
+                let perception = TemporalMaskRcnn::new(&wvs, cfg)?;
+                wvs.copy(vs)?;
+                for (_, mut v) in wvs.variables() {
+                    let _ = v.requires_grad_(false);
+                }
                 Ok(Worker {
                     renderer: Renderer::new(&opts.renderer)?,
                     scenes: HashMap::new(),
+                    perception,
+                    pstate: None,
+                    b0: Tensor::zeros([0, 4], (Kind::Float, opts.device)),
                 })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -180,12 +301,9 @@ impl VecEnv {
         Ok(VecEnv {
             canvas: Canvas::of(&opts.profile.camera),
             opts,
-            perception,
             workers,
             worlds: HashMap::new(),
             episodes: Vec::new(),
-            pstate: None,
-            b0: Tensor::zeros([0, 4], (Kind::Float, dev)),
             first: Tensor::zeros([0], (Kind::Float, dev)),
             bmask: Tensor::zeros([0], (Kind::Float, dev)),
             frames: Vec::new(),
@@ -233,119 +351,97 @@ impl VecEnv {
         self.timing
     }
 
-    /// Renders one pose per episode on the workers (episode i on worker i mod W); with
-    /// `targets`, the target masks too.
-    fn render_all(
-        &mut self,
-        poses: &[Pose],
-        targets: bool,
-    ) -> Result<Vec<evr_generator::render::Frame>> {
-        let t0 = Instant::now();
-        let cam = self.opts.profile.camera;
-        let n_workers = self.workers.len();
-        let jobs: Vec<(usize, Arc<World>, Pose, Option<u32>)> = self
+    /// Runs a reset (`reset`) or a step of every episode on the workers: worker k takes the
+    /// k-th contiguous block of episodes, renders it, and runs its perception copy on it.
+    /// With several workers each runs on its own thread with one libtorch thread: the
+    /// blocks' convolutions are too small to gain from intra-op threads, and their rendering
+    /// and perception then overlap instead of waiting for each other. The perception's
+    /// outputs do not depend on the split (checked bit for bit in `tests/policy.rs`).
+    /// Returns the policy's view of the new frames and the scores.
+    fn run_workers(&mut self, reset: bool) -> Result<(Tensor, Vec<Score>)> {
+        let ctx = StepContext {
+            camera: self.opts.profile.camera,
+            canvas: self.canvas,
+            policy_input: self.opts.policy_input,
+            device: self.opts.device,
+            reward: self.opts.reward,
+        };
+        let jobs: Vec<Job<'_>> = self
             .episodes
             .iter()
-            .zip(poses)
-            .enumerate()
-            .map(|(i, (e, p))| (i, e.world.clone(), *p, targets.then_some(e.inst.object_id)))
+            .map(|e| Job {
+                world: &e.world,
+                pose: e.pose,
+                object_id: e.inst.object_id,
+                class: e.inst.category.index(),
+                b0: e.inst.visible_box,
+                amodal_box: &e.inst.amodal_box,
+                gt_mask: (!reset).then_some(&e.gt_mask),
+            })
             .collect();
-        let mut out: Vec<Option<evr_generator::render::Frame>> = vec![None; jobs.len()];
-        let results: Vec<Result<Vec<(usize, evr_generator::render::Frame)>>> = if n_workers == 1 {
-            let w = &mut self.workers[0];
-            vec![
-                jobs.iter()
-                    .map(|(i, world, p, t)| Ok((*i, w.render(world, &cam, *p, *t)?)))
-                    .collect(),
-            ]
+        let n = jobs.len();
+        let n_workers = self.workers.len().min(n).max(1);
+        let blocks: Vec<&[Job<'_>]> = (0..n_workers)
+            .map(|k| &jobs[k * n / n_workers..(k + 1) * n / n_workers])
+            .collect();
+        let results: Vec<Result<BlockOut>> = if n_workers == 1 {
+            let _guard = tch::no_grad_guard();
+            vec![self.workers[0].run(blocks[0], &ctx)]
         } else {
-            std::thread::scope(|s| {
+            let main_threads = tch::get_num_threads();
+            let ctx = &ctx;
+            let out = std::thread::scope(|s| {
                 let handles: Vec<_> = self
                     .workers
                     .iter_mut()
-                    .enumerate()
-                    .map(|(k, w)| {
-                        let mine: Vec<_> = jobs.iter().filter(|j| j.0 % n_workers == k).collect();
+                    .zip(blocks)
+                    .map(|(w, block)| {
                         s.spawn(move || {
-                            mine.into_iter()
-                                .map(|(i, world, p, t)| Ok((*i, w.render(world, &cam, *p, *t)?)))
-                                .collect::<Result<Vec<_>>>()
+                            tch::set_num_threads(1);
+                            let _guard = tch::no_grad_guard();
+                            w.run(block, ctx)
                         })
                     })
                     .collect();
                 handles
                     .into_iter()
                     .map(|h| {
-                        h.join().unwrap_or_else(|_| {
-                            Err(Error::Shape("a render worker panicked".into()))
-                        })
+                        h.join()
+                            .unwrap_or_else(|_| Err(Error::Shape("an env worker panicked".into())))
                     })
                     .collect()
-            })
+            });
+            // The workers' calls also set libtorch's default for new threads; the main
+            // thread's own count is unchanged, and this restores the default.
+            tch::set_num_threads(main_threads);
+            out
         };
+        drop(jobs);
+        let mut frames = Vec::with_capacity(n);
+        let mut gt_masks = Vec::with_capacity(if reset { n } else { 0 });
+        let mut inputs = Vec::with_capacity(n_workers);
+        let mut scores = Vec::with_capacity(n);
+        let (mut render_s, mut perception_s) = (0.0, 0.0);
         for r in results {
-            for (i, f) in r? {
-                out[i] = Some(f);
+            let b = r?;
+            frames.extend(b.frames);
+            gt_masks.extend(b.gt_masks);
+            inputs.push(b.policy_input);
+            scores.extend(b.scores);
+            render_s += b.render_s;
+            perception_s += b.perception_s;
+        }
+        // Thread seconds per worker, so that the parts add up to the wall time.
+        self.timing.render_s += render_s / n_workers as f64;
+        self.timing.perception_s += perception_s / n_workers as f64;
+        self.timing.frames += n as u64;
+        self.frames = frames;
+        if reset {
+            for (e, m) in self.episodes.iter_mut().zip(gt_masks) {
+                e.gt_mask = m;
             }
         }
-        self.timing.render_s += t0.elapsed().as_secs_f64();
-        self.timing.frames += jobs.len() as u64;
-        out.into_iter()
-            .map(|f| f.ok_or_else(|| Error::Shape("a frame was not rendered".into())))
-            .collect()
-    }
-
-    /// [N,H,W,3] u8 of the frames just rendered.
-    fn frames_tensor(&self) -> Tensor {
-        let (w, h) = (self.canvas.width as i64, self.canvas.height as i64);
-        let flat: Vec<u8> = self.frames.concat();
-        Tensor::from_slice(&flat).view([self.frames.len() as i64, h, w, 3])
-    }
-
-    /// The frames just rendered at the perception's and at the policy's input size (one resize
-    /// when the two sizes are equal).
-    fn inputs(&self) -> Result<(Tensor, Tensor)> {
-        let _guard = tch::no_grad_guard();
-        let frames = self.frames_tensor();
-        let input = self.perception.config().input;
-        let x = frames_to_input(&frames, &input, self.opts.device)?;
-        let p = if input == self.opts.policy_input {
-            x.shallow_clone()
-        } else {
-            frames_to_input(&frames, &self.opts.policy_input, self.opts.device)?
-        };
-        Ok((x, p))
-    }
-
-    /// Runs the perception on `x` (the frames just rendered, [`Self::inputs`]) and scores
-    /// every episode.
-    fn perceive(&mut self, x: &Tensor) -> Result<Vec<Score>> {
-        let t0 = Instant::now();
-        let _guard = tch::no_grad_guard();
-        let input = self.perception.config().input;
-        let state = self
-            .pstate
-            .take()
-            .ok_or_else(|| Error::Shape("step before reset".into()))?;
-        let (state, pred) = self.perception.step(&state, x, &self.b0)?;
-        self.pstate = Some(state);
-        let rows = rows_on_canvas(&pred, &input, &self.canvas)?;
-        let w = self.opts.reward;
-        let scores = rows
-            .iter()
-            .zip(&self.episodes)
-            .map(|(r, e)| {
-                score(
-                    r,
-                    e.inst.category.index(),
-                    &e.inst.amodal_box,
-                    &e.gt_mask,
-                    &w,
-                )
-            })
-            .collect();
-        self.timing.perception_s += t0.elapsed().as_secs_f64();
-        Ok(scores)
+        Ok((Tensor::cat(&inputs, 0), scores))
     }
 
     /// The policy's view: [I^b, I_0, I_t] with I_t the current frame at the policy's size.
@@ -372,33 +468,9 @@ impl VecEnv {
             });
         }
         self.episodes = episodes;
-        let poses = self.poses();
-        let frames = self.render_all(&poses, true)?;
-        for (e, f) in self.episodes.iter_mut().zip(&frames) {
-            let m = f.target.as_ref().ok_or_else(|| {
-                Error::Shape("frame 0 rendered without the target's masks".into())
-            })?;
-            e.gt_mask = m.amodal.clone();
-        }
-        self.frames = frames.into_iter().map(|f| f.rgb).collect();
-
-        let dev = self.opts.device;
-        let n = instances.len() as i64;
-        let input = self.perception.config().input;
-        let (sx, sy) = (
-            input.width as f32 / self.canvas.width as f32,
-            input.height as f32 / self.canvas.height as f32,
-        );
-        let b0: Vec<f32> = instances
-            .iter()
-            .flat_map(|i| i.visible_box.scaled(sx, sy).to_array())
-            .collect();
-        self.b0 = Tensor::from_slice(&b0).view([n, 4]).to_device(dev);
-        self.bmask = self.box_masks(instances).to_device(dev);
-        let (x, current) = self.inputs()?;
+        self.bmask = self.box_masks(instances).to_device(self.opts.device);
+        let (current, scores) = self.run_workers(true)?;
         self.first = current.shallow_clone();
-        self.pstate = Some(self.perception.init_state(n));
-        let scores = self.perceive(&x)?;
         for (e, s) in self.episodes.iter_mut().zip(&scores) {
             e.last_reward = s.reward;
         }
@@ -459,14 +531,7 @@ impl VecEnv {
             e.steps += 1;
             collided.push(hit);
         }
-        let poses = self.poses();
-        self.frames = self
-            .render_all(&poses, false)?
-            .into_iter()
-            .map(|f| f.rgb)
-            .collect();
-        let (x, current) = self.inputs()?;
-        let scores = self.perceive(&x)?;
+        let (current, scores) = self.run_workers(false)?;
         let reward = self
             .episodes
             .iter_mut()

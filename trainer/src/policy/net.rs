@@ -108,7 +108,9 @@ impl PolicyNet {
                 want[0], want[1], want[2]
             )));
         }
-        let mut x = obs.shallow_clone();
+        // Channels-last activations: libtorch's max-pool and oneDNN's convolutions take their
+        // vectorised paths on them (the whole forward pass is ~2x faster on a CPU).
+        let mut x = obs.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2]);
         for (conv, bn) in &self.blocks {
             x = bn
                 .forward_t(&conv.forward(&x), train)

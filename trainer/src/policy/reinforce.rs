@@ -253,11 +253,6 @@ pub fn build_env(
 ) -> Result<VecEnv> {
     let profile = evr_generator::shards::Manifest::load_dir(data)?.profile;
     let (vs, model, _) = load_model(perception, device)?;
-    for (_, mut v) in vs.variables() {
-        let _ = v.requires_grad_(false);
-    }
-    // The VarStore owns nothing the model does not also hold (tensors are shared handles).
-    drop(vs);
     VecEnv::new(
         EnvOptions {
             profile,
@@ -267,7 +262,8 @@ pub fn build_env(
             policy_input: cfg.input,
             reward: cfg.reward,
         },
-        model,
+        &vs,
+        model.config(),
     )
 }
 
