@@ -339,7 +339,15 @@ impl Loader {
         let frame_len = w * h * 3;
         let s = idx.frames_per_sample();
         let replicate = idx.view.replicate_first || idx.view.paths == Paths::Passive;
-        let mut pixels = vec![0u8; records.len() * s * frame_len];
+        let b = records.len() as i64;
+        // Frames are decoded straight into the batch tensor: at paper size a batch is 135 MB,
+        // and a staging buffer plus a copy doubled the page faults and memory traffic.
+        let frames = Tensor::empty(
+            [b, s as i64, h as i64, w as i64, 3],
+            (Kind::Uint8, Device::Cpu),
+        );
+        let mut view = U8View::of(&frames)?;
+        let pixels = view.bytes();
         // Frame 0's amodal mask per row (the evaluator reads visible masks from the shards
         // itself, so the loader does not decode them).
         let decoded: Vec<Mask> = self.pool.install(|| {
@@ -388,8 +396,6 @@ impl Loader {
                 .collect::<Result<Vec<_>>>()
         })?;
 
-        let b = records.len() as i64;
-        let frames = Tensor::from_slice(&pixels).view([b, s as i64, h as i64, w as i64, 3]);
         let (sx, sy) = (
             self.cfg.input.width as f32 / c.width as f32,
             self.cfg.input.height as f32 / c.height as f32,
@@ -447,6 +453,45 @@ impl Loader {
             amodal_masks: decoded,
             meta,
         })
+    }
+}
+
+/// A mutable byte view of a freshly allocated, contiguous u8 CPU tensor, borrowed for as long
+/// as the view lives (tch has no safe way to fill a tensor in place from Rust threads).
+struct U8View<'a> {
+    ptr: *mut u8,
+    len: usize,
+    _tensor: std::marker::PhantomData<&'a mut Tensor>,
+}
+
+impl<'a> U8View<'a> {
+    /// Fails unless `t` is a contiguous u8 tensor on the CPU.
+    fn of(t: &'a Tensor) -> Result<U8View<'a>> {
+        if t.kind() != Kind::Uint8 || t.device() != Device::Cpu || !t.is_contiguous() {
+            return Err(Error::Shape(format!(
+                "a byte view needs a contiguous u8 CPU tensor, not {:?} on {:?}",
+                t.kind(),
+                t.device()
+            )));
+        }
+        let len = t.numel();
+        Ok(U8View {
+            ptr: if len == 0 {
+                std::ptr::NonNull::dangling().as_ptr()
+            } else {
+                t.data_ptr() as *mut u8
+            },
+            len,
+            _tensor: std::marker::PhantomData,
+        })
+    }
+
+    /// The tensor's bytes.
+    fn bytes(&mut self) -> &mut [u8] {
+        // SAFETY: `ptr` is the start of `len` contiguous bytes owned by the tensor, which
+        // outlives the view (the lifetime), and the loader created the tensor itself, so no
+        // other handle reads or writes its storage while the view is alive.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr, self.len) }
     }
 }
 
