@@ -274,13 +274,39 @@ pub struct VecEnv {
     bmask: Tensor,
     frames: Vec<Vec<u8>>,
     timing: EnvTiming,
+    _threads: Option<WorkerThreads>,
+}
+
+/// While alive, libtorch threads started from then on run one intra-op thread; the threads that
+/// had already used libtorch keep their own count (OpenMP's is per thread). This is set once per
+/// environment rather than in every worker at every step: each `tch::set_num_threads` call also
+/// empties oneDNN's primitive cache, which then re-creates (JIT-compiles) every convolution.
+struct WorkerThreads {
+    default: i32,
+}
+
+impl WorkerThreads {
+    fn start() -> WorkerThreads {
+        // Fixes this thread's own count before the default changes.
+        let default = tch::get_num_threads();
+        let _ = std::thread::spawn(|| tch::set_num_threads(1)).join();
+        WorkerThreads { default }
+    }
+}
+
+impl Drop for WorkerThreads {
+    fn drop(&mut self) {
+        let n = self.default;
+        let _ = std::thread::spawn(move || tch::set_num_threads(n)).join();
+    }
 }
 
 impl VecEnv {
     /// An environment around a frozen perception model: the weights of `vs` (a
     /// [`TemporalMaskRcnn`] built from `cfg`) are copied into one model per worker.
     pub fn new(opts: EnvOptions, vs: &nn::VarStore, cfg: &ModelConfig) -> Result<VecEnv> {
-        let workers = (0..opts.workers.max(1))
+        let n_workers = opts.workers.max(1);
+        let workers = (0..n_workers)
             .map(|_| {
                 let mut wvs = nn::VarStore::new(opts.device);
                 let perception = TemporalMaskRcnn::new(&wvs, cfg)?;
@@ -308,6 +334,7 @@ impl VecEnv {
             bmask: Tensor::zeros([0], (Kind::Float, dev)),
             frames: Vec::new(),
             timing: EnvTiming::default(),
+            _threads: (n_workers > 1).then(WorkerThreads::start),
         })
     }
 
@@ -388,7 +415,6 @@ impl VecEnv {
             let _guard = tch::no_grad_guard();
             vec![self.workers[0].run(blocks[0], &ctx)]
         } else {
-            let main_threads = tch::get_num_threads();
             let ctx = &ctx;
             let out = std::thread::scope(|s| {
                 let handles: Vec<_> = self
@@ -397,7 +423,8 @@ impl VecEnv {
                     .zip(blocks)
                     .map(|(w, block)| {
                         s.spawn(move || {
-                            tch::set_num_threads(1);
+                            // One libtorch thread: new threads take the default that
+                            // `VecEnv::new` set (see `WorkerThreads`).
                             let _guard = tch::no_grad_guard();
                             w.run(block, ctx)
                         })
@@ -411,9 +438,6 @@ impl VecEnv {
                     })
                     .collect()
             });
-            // The workers' calls also set libtorch's default for new threads; the main
-            // thread's own count is unchanged, and this restores the default.
-            tch::set_num_threads(main_threads);
             out
         };
         drop(jobs);

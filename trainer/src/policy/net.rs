@@ -108,9 +108,12 @@ impl PolicyNet {
                 want[0], want[1], want[2]
             )));
         }
-        // Channels-last activations: libtorch's max-pool and oneDNN's convolutions take their
-        // vectorised paths on them (the whole forward pass is ~2x faster on a CPU).
-        let mut x = obs.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2]);
+        // Channels-last activations would make this forward pass ~2x faster on a CPU (measured:
+        // 50 against 108 ms for 32 observations at 96x120), but they change the convolutions'
+        // rounding, and the ci config's REINFORCE run is sensitive to that: with them it
+        // collapsed onto "right" (val reward -0.89) instead of "backward" (-0.309). Kept off
+        // until the ci config is tuned to be robust (docs/training.md).
+        let mut x = obs.shallow_clone();
         for (conv, bn) in &self.blocks {
             x = bn
                 .forward_t(&conv.forward(&x), train)
