@@ -416,7 +416,7 @@ impl VecEnv {
             vec![self.workers[0].run(blocks[0], &ctx)]
         } else {
             let ctx = &ctx;
-            let out = std::thread::scope(|s| {
+            std::thread::scope(|s| {
                 let handles: Vec<_> = self
                     .workers
                     .iter_mut()
@@ -437,8 +437,7 @@ impl VecEnv {
                             .unwrap_or_else(|_| Err(Error::Shape("an env worker panicked".into())))
                     })
                     .collect()
-            });
-            out
+            })
         };
         drop(jobs);
         let mut frames = Vec::with_capacity(n);
