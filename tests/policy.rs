@@ -7,13 +7,13 @@ use common::*;
 use evr_generator::actions::Action;
 use evr_generator::profile::Split;
 use evr_generator::render::RendererOptions;
-use evr_generator::shards::{EpisodeRecord, Manifest, PathKind, codec, read_file};
+use evr_generator::shards::{EpisodeRecord, InstanceRecord, Manifest, PathKind, codec, read_file};
 use evr_trainer::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View, read_instances};
 use evr_trainer::model::TemporalMaskRcnn;
 use evr_trainer::model::config::ModelConfig;
 use evr_trainer::policy::config::PolicyConfig;
 use evr_trainer::policy::env::{EnvOptions, VecEnv};
-use evr_trainer::policy::{Chooser, play};
+use evr_trainer::policy::{Chooser, Played, play};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use tch::{Device, nn};
@@ -46,6 +46,11 @@ fn env_with(data: &Path, workers: usize, vs: &nn::VarStore, cfg: &ModelConfig) -
         cfg,
     )
     .unwrap()
+}
+
+/// Plays fixed paths through `env` (no policy).
+fn replay(env: &mut VecEnv, insts: &[InstanceRecord], paths: &[Vec<Action>]) -> Played {
+    play(env, None, insts, Chooser::Given(paths), false, Device::Cpu).unwrap()
 }
 
 #[test]
@@ -127,15 +132,7 @@ fn the_environment_replays_stored_shortest_paths_byte_for_byte() {
                 .collect()
         })
         .collect();
-    let played = play(
-        &mut env,
-        None,
-        &insts,
-        Chooser::Given(&paths),
-        false,
-        Device::Cpu,
-    )
-    .unwrap();
+    let played = replay(&mut env, &insts, &paths);
     for (a, b) in played.episode_rewards().iter().zip(&rewards) {
         assert!((a - b).abs() < 1e-9);
     }
@@ -159,16 +156,7 @@ fn the_scores_do_not_depend_on_how_episodes_are_split_over_workers() {
         })
         .collect();
     let run = |workers: usize| {
-        let mut env = env_with(data, workers, &vs, &cfg);
-        let played = play(
-            &mut env,
-            None,
-            &insts,
-            Chooser::Given(&paths),
-            false,
-            Device::Cpu,
-        )
-        .unwrap();
+        let played = replay(&mut env_with(data, workers, &vs, &cfg), &insts, &paths);
         (played.scores, played.rewards)
     };
     let (one, three) = (run(1), run(3));

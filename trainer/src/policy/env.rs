@@ -89,9 +89,9 @@ pub struct StepOutcome {
 pub struct EnvTiming {
     /// Frames rendered.
     pub frames: u64,
-    /// Seconds rendering (all workers, wall).
+    /// Seconds rendering (thread seconds per worker: the workers run at once).
     pub render_s: f64,
-    /// Seconds of perception inference and scoring.
+    /// Seconds of resizing, perception inference and scoring (thread seconds per worker).
     pub perception_s: f64,
 }
 
@@ -148,12 +148,11 @@ impl Worker {
     }
 
     /// One reset or step of this worker's block: renders the poses, makes the perception's and
-    /// the policy's inputs, runs the perception on the block and scores it. At a reset
-    /// (`Job::gt_mask` is None) the target's masks are rendered too and frame 0's amodal mask
-    /// becomes the ground truth.
+    /// the policy's inputs, runs the perception on the block and scores it. At a reset the
+    /// target's masks are rendered too and frame 0's amodal mask becomes the ground truth.
     fn run(&mut self, jobs: &[Job<'_>], ctx: &StepContext) -> Result<BlockOut> {
         let t0 = Instant::now();
-        let reset = jobs.iter().any(|j| j.gt_mask.is_none());
+        let reset = ctx.reset;
         let mut frames = Vec::with_capacity(jobs.len());
         let mut gt_masks = Vec::new();
         for j in jobs {
@@ -203,15 +202,11 @@ impl Worker {
             .zip(jobs)
             .enumerate()
             .map(|(k, (r, j))| {
-                let gt = match j.gt_mask {
-                    Some(m) => m,
-                    None => gt_masks
-                        .get(k)
-                        .ok_or_else(|| Error::Shape("a reset frame has no target mask".into()))?,
-                };
-                Ok(score(r, j.class, j.amodal_box, gt, &ctx.reward))
+                // At a reset every job rendered its mask above, one per job.
+                let gt = if reset { &gt_masks[k] } else { j.gt_mask };
+                score(r, j.class, j.amodal_box, gt, &ctx.reward)
             })
-            .collect::<Result<_>>()?;
+            .collect();
         Ok(BlockOut {
             frames,
             gt_masks,
@@ -231,12 +226,14 @@ struct Job<'a> {
     class: usize,
     b0: PixelBox,
     amodal_box: &'a PixelBox,
-    /// Frame 0's amodal mask; None at a reset, which renders it.
-    gt_mask: Option<&'a Mask>,
+    /// Frame 0's amodal mask (unused at a reset, which renders it).
+    gt_mask: &'a Mask,
 }
 
 /// What every worker shares in a step.
 struct StepContext {
+    /// A reset (spawn frames, target masks rendered) rather than a step.
+    reset: bool,
     camera: evr_generator::camera::CameraConfig,
     canvas: Canvas,
     policy_input: InputConfig,
@@ -387,6 +384,7 @@ impl VecEnv {
     /// Returns the policy's view of the new frames and the scores.
     fn run_workers(&mut self, reset: bool) -> Result<(Tensor, Vec<Score>)> {
         let ctx = StepContext {
+            reset,
             camera: self.opts.profile.camera,
             canvas: self.canvas,
             policy_input: self.opts.policy_input,
@@ -403,7 +401,7 @@ impl VecEnv {
                 class: e.inst.category.index(),
                 b0: e.inst.visible_box,
                 amodal_box: &e.inst.amodal_box,
-                gt_mask: (!reset).then_some(&e.gt_mask),
+                gt_mask: &e.gt_mask,
             })
             .collect();
         let n = jobs.len();
