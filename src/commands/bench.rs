@@ -74,7 +74,7 @@ enum What {
         /// Batches in the loader-only pass.
         #[arg(long, default_value_t = 12)]
         batches: usize,
-        /// Timed training steps per training pass.
+        /// Timed training steps per training pass (0: the loader pass only).
         #[arg(long, default_value_t = 4)]
         train_steps: usize,
         /// cpu, cuda or cuda:N.

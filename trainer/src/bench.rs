@@ -7,6 +7,8 @@ use crate::train::parse_device;
 use crate::train::sgd::Sgd;
 use crate::{Error, Result};
 use evr_generator::profile::Split;
+use evr_generator::shards::codec::decode_rgb_into;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -25,7 +27,8 @@ pub struct LoaderBenchOptions {
     pub threads: usize,
     /// Batches read in the loader-only pass.
     pub batches: usize,
-    /// Training steps timed in each of the two training passes (after one warm-up step).
+    /// Training steps timed in each of the two training passes (after one warm-up step); 0
+    /// skips both, and the training fields are null.
     pub train_steps: usize,
     /// `cpu` or `cuda`.
     pub device: String,
@@ -48,6 +51,9 @@ pub struct LoaderBench {
     pub decoded_frames_per_second: f64,
     /// Loader-only pass: episodes per second.
     pub loader_samples_per_second: f64,
+    /// The ceiling of the loader pass: the first row group's frames decoded again and again
+    /// into reused buffers on the same threads (no reading, masks, collating or fresh memory).
+    pub decode_only_frames_per_second: f64,
     /// Training on preloaded batches: episodes per second.
     pub train_samples_per_second: f64,
     /// Training through the loader: episodes per second.
@@ -90,10 +96,79 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
         n += b?.len();
     }
     let loader_s = t.elapsed().as_secs_f64();
+    let decode_fps = decode_ceiling(loader.index(), o.threads)?;
 
+    // 2 and 3 only with training steps; without them the training fields are null.
+    let (pre_s, load_s) = if o.train_steps == 0 {
+        (f64::NAN, f64::NAN)
+    } else {
+        train_passes(o, &cfg, &loader, device)?
+    };
+
+    let b = batch as f64;
+    Ok(LoaderBench {
+        batch,
+        frames_per_sample: s,
+        width: canvas.width,
+        height: canvas.height,
+        threads: o.threads,
+        decoded_frames_per_second: (n * s) as f64 / loader_s,
+        loader_samples_per_second: n as f64 / loader_s,
+        decode_only_frames_per_second: decode_fps,
+        train_samples_per_second: b / pre_s,
+        train_through_loader_samples_per_second: b / load_s,
+        step_seconds_preloaded: pre_s,
+        step_seconds_loader: load_s,
+        overhead_fraction: load_s / pre_s - 1.0,
+    })
+}
+
+/// Frames per second of decoding alone: the first row group's JPEG/PNG frames, decoded on
+/// `threads` threads into one reused buffer each, for about two seconds.
+fn decode_ceiling(index: &EpisodeIndex, threads: usize) -> Result<f64> {
+    let c = index.canvas;
+    let Some(reader) = index.readers.first() else {
+        return Ok(f64::NAN);
+    };
+    let rows: Vec<usize> = (0..index.group_sizes[0].first().copied().unwrap_or(0)).collect();
+    let frames: Vec<Vec<u8>> = reader
+        .read_group_rows(0, &rows)?
+        .into_iter()
+        .flat_map(|r| r.frames.into_iter().map(|f| f.bytes))
+        .collect();
+    if frames.is_empty() {
+        return Ok(f64::NAN);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| Error::Loader(format!("thread pool: {e}")))?;
+    let len = c.width as usize * c.height as usize * 3;
+    let t = Instant::now();
+    let mut n = 0usize;
+    while n == 0 || t.elapsed().as_secs_f64() < 2.0 {
+        pool.install(|| {
+            frames.par_iter().try_for_each_init(
+                || vec![0u8; len],
+                |buf, f| decode_rgb_into(f, c.width, c.height, buf),
+            )
+        })?;
+        n += frames.len();
+    }
+    Ok(n as f64 / t.elapsed().as_secs_f64())
+}
+
+/// Passes 2 and 3 of [`loader_bench`]: mean step seconds on preloaded batches and through the
+/// loader.
+fn train_passes(
+    o: &LoaderBenchOptions,
+    cfg: &ModelConfig,
+    loader: &Loader,
+    device: tch::Device,
+) -> Result<(f64, f64)> {
     // 2. Training on preloaded batches (one warm-up step first).
     let vs = nn::VarStore::new(device);
-    let model = TemporalMaskRcnn::new(&vs, &cfg)?;
+    let model = TemporalMaskRcnn::new(&vs, cfg)?;
     let mut sgd = Sgd::new(&vs, &cfg.training.stage1);
     let lr = cfg.training.stage1.lr * 0.1;
     let step = |b: &crate::data::Batch, sgd: &mut Sgd| -> Result<()> {
@@ -113,7 +188,7 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     for b in &pre[1..] {
         step(b, &mut sgd)?;
     }
-    let pre_s = t.elapsed().as_secs_f64() / o.train_steps.max(1) as f64;
+    let pre_s = t.elapsed().as_secs_f64() / o.train_steps as f64;
     drop(pre);
 
     // 3. Training through the loader (its prefetch overlapping the steps).
@@ -125,23 +200,8 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     for b in it.take(o.train_steps) {
         step(&b?, &mut sgd)?;
     }
-    let load_s = t.elapsed().as_secs_f64() / o.train_steps.max(1) as f64;
-
-    let b = batch as f64;
-    Ok(LoaderBench {
-        batch,
-        frames_per_sample: s,
-        width: canvas.width,
-        height: canvas.height,
-        threads: o.threads,
-        decoded_frames_per_second: (n * s) as f64 / loader_s,
-        loader_samples_per_second: n as f64 / loader_s,
-        train_samples_per_second: b / pre_s,
-        train_through_loader_samples_per_second: b / load_s,
-        step_seconds_preloaded: pre_s,
-        step_seconds_loader: load_s,
-        overhead_fraction: load_s / pre_s - 1.0,
-    })
+    let load_s = t.elapsed().as_secs_f64() / o.train_steps as f64;
+    Ok((pre_s, load_s))
 }
 
 /// What `evr bench env` measures.

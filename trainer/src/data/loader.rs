@@ -348,6 +348,7 @@ impl Loader {
         );
         let mut view = U8View::of(&frames)?;
         let pixels = view.bytes();
+        advise_huge_pages(pixels);
         // Frame 0's amodal mask per row (the evaluator reads visible masks from the shards
         // itself, so the loader does not decode them).
         let decoded: Vec<Mask> = self.pool.install(|| {
@@ -493,6 +494,34 @@ impl<'a> U8View<'a> {
         // other handle reads or writes its storage while the view is alive.
         unsafe { std::slice::from_raw_parts_mut(self.ptr, self.len) }
     }
+}
+
+/// Asks Linux to back `bytes` with transparent huge pages before they are first written. A
+/// paper-size batch is 135 MB, a fresh mapping each time; faulting it in 4 KiB pages took a
+/// third of the decode threads' time (`docs/benchmarks.md`). Advice only: where THP is off, or
+/// on other systems, nothing changes.
+fn advise_huge_pages(bytes: &mut [u8]) {
+    #[cfg(target_os = "linux")]
+    {
+        // Below a few huge pages the buffer may share a heap arena with other allocations.
+        const MIN: usize = 8 << 20;
+        if bytes.len() < MIN {
+            return;
+        }
+        // SAFETY: sysconf has no preconditions.
+        let page = usize::try_from(unsafe { libc::sysconf(libc::_SC_PAGESIZE) }).unwrap_or(4096);
+        let start = (bytes.as_mut_ptr() as usize).next_multiple_of(page);
+        let end = (bytes.as_mut_ptr() as usize + bytes.len()) / page * page;
+        if end > start {
+            // SAFETY: [start, end) lies inside `bytes`, which this thread holds mutably;
+            // MADV_HUGEPAGE changes neither the mapping's contents nor its validity.
+            unsafe {
+                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = bytes;
 }
 
 /// The batches of one epoch, produced by a background thread; dropping it stops the thread.
