@@ -56,7 +56,7 @@ fn loader_order_is_seeded_and_batches_are_the_episodes() {
     let batches: Vec<_> = l.epoch(0, 0).map(Result::unwrap).collect();
     assert_eq!(batches.len(), 2);
     let b = &batches[0];
-    assert_eq!(b.frames.size(), [4, 11, 96, 120, 3]);
+    assert_eq!(b.frames.shape(), [4, 11, 96, 120, 3]);
     assert_eq!(b.targets.mask.size(), [4, 14, 14]);
     for (i, m) in b.meta.iter().enumerate() {
         assert_eq!(m.episode, e0[i]);
@@ -65,17 +65,24 @@ fn loader_order_is_seeded_and_batches_are_the_episodes() {
         assert_eq!(Category::from_index(class as usize), Some(inst.category));
         assert_eq!(b.amodal_masks[i].width, 120 + 2 * 12);
     }
+    // The second pass decodes into the buffers of dropped batches, which an epoch in another
+    // order filled with other frames in between: every byte is written again.
+    let kept: Vec<Vec<u8>> = batches.iter().map(|b| b.frames.bytes().to_vec()).collect();
+    drop(batches);
+    assert!(l.epoch(1, 0).map(Result::unwrap).count() == 2);
     let second: Vec<_> = l.epoch(0, 0).map(Result::unwrap).collect();
-    assert!(second[0].frames.equal(&b.frames));
+    assert!(second[0].frames.bytes() == kept[0].as_slice());
+    drop(second);
     // A resumed epoch starts at its batch without reading the ones before.
     let from1: Vec<_> = l.epoch(0, 1).map(Result::unwrap).collect();
     assert_eq!(from1.len(), 1);
-    assert!(from1[0].frames.equal(&batches[1].frames));
+    assert!(from1[0].frames.bytes() == kept[1].as_slice());
 
     // Passive: frame 0 only; Passive*: frame 0 repeated T+1 times.
     let p = loader(d, Split::Val, View::of(Paths::Passive), false, 0, 8);
     let pb = p.epoch(0, 0).next().unwrap().unwrap();
-    assert_eq!(pb.frames.size(), [8, 1, 96, 120, 3]);
+    assert_eq!(pb.frames.shape(), [8, 1, 96, 120, 3]);
+    let pf = pb.frames.to_tensor();
     let star = View {
         paths: Paths::Shortest,
         replicate_first: true,
@@ -85,12 +92,13 @@ fn loader_order_is_seeded_and_batches_are_the_episodes() {
         .next()
         .unwrap()
         .unwrap();
-    assert_eq!(sb.frames.size(), [8, 11, 96, 120, 3]);
-    assert!(sb.frames.select(1, 10).equal(&pb.frames.select(1, 0)));
+    assert_eq!(sb.frames.shape(), [8, 11, 96, 120, 3]);
+    assert!(sb.frames.to_tensor().select(1, 10).equal(&pf.select(1, 0)));
     let full = loader(d, Split::Val, View::of(Paths::Shortest), false, 0, 8);
     let fb = full.epoch(0, 0).next().unwrap().unwrap();
-    assert!(fb.frames.select(1, 0).equal(&pb.frames.select(1, 0)));
-    assert!(!fb.frames.select(1, 10).equal(&fb.frames.select(1, 0)));
+    let ff = fb.frames.to_tensor();
+    assert!(ff.select(1, 0).equal(&pf.select(1, 0)));
+    assert!(!ff.select(1, 10).equal(&ff.select(1, 0)));
     // Random paths exist only in the fixture's test split.
     assert_eq!(
         loader(d, Split::Test, View::of(Paths::Random), false, 0, 8)

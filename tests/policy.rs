@@ -283,7 +283,7 @@ fn rollouts_verify_load_restart_and_feed_stage_three() {
     assert_eq!(index.episodes.len(), 8);
     let loader = Loader::new(index, LoaderConfig::evaluation(&cfg, 4, 2)).unwrap();
     let b = loader.epoch(0, 0).next().unwrap().unwrap();
-    assert_eq!(b.frames.size()[1], 11);
+    assert_eq!(b.frames.shape()[1], 11);
     // Deterministic and resumable: a second run keeps the chunk, bytes unchanged.
     let name = "episodes-val-active-0000-00000.parquet";
     let before = std::fs::read(val.join(name)).unwrap();

@@ -25,7 +25,7 @@ pub struct LoaderBenchOptions {
     pub batch: Option<usize>,
     /// Decode and libtorch threads.
     pub threads: usize,
-    /// Batches read in the loader-only pass.
+    /// Batches read in the loader-only pass (over several epochs if one has fewer).
     pub batches: usize,
     /// Training steps timed in each of the two training passes (after one warm-up step); 0
     /// skips both, and the training fields are null.
@@ -77,7 +77,7 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     let index = EpisodeIndex::open(&o.data, Split::Train, View::of(Paths::Shortest))?;
     let loader = Loader::new(index, LoaderConfig::training(&cfg, batch, o.threads, 1))?;
     let per_epoch = loader.batches_per_epoch();
-    let need = o.batches.max(o.train_steps + 1);
+    let need = o.train_steps + 1;
     if per_epoch < need {
         return Err(Error::Data {
             path: o.data.clone(),
@@ -89,11 +89,19 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     let s = loader.index().frames_per_sample();
     let canvas = loader.index().canvas;
 
-    // 1. The loader alone.
+    // 1. The loader alone, over as many epochs as `batches` needs.
     let t = Instant::now();
     let mut n = 0;
-    for b in loader.epoch(0, 0).take(o.batches) {
-        n += b?.len();
+    let mut left = o.batches;
+    for epoch in 0.. {
+        if left == 0 || per_epoch == 0 {
+            break;
+        }
+        let take = left.min(per_epoch);
+        for b in loader.epoch(epoch, 0).take(take) {
+            n += b?.len();
+        }
+        left -= take;
     }
     let loader_s = t.elapsed().as_secs_f64();
     let decode_fps = decode_ceiling(loader.index(), o.threads)?;

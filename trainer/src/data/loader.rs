@@ -6,6 +6,7 @@
 //! shuffle: every row group is read once per epoch, and an episode can land anywhere within
 //! its window). Without it, episodes come in file order. Either way the order is a pure
 //! function of the seed and the epoch, so a resumed run sees the batches it would have seen.
+use super::frames::{FrameBuffer, FramePool};
 use super::{EpisodeIndex, Paths};
 use crate::model::Targets;
 use crate::model::config::{InputConfig, ModelConfig};
@@ -90,9 +91,10 @@ pub struct SampleMeta {
 /// One batch of B episodes.
 #[derive(Debug)]
 pub struct Batch {
-    /// Frames [B,S,H,W,3] u8 at the shards' image size (S = 1 passive, else T + 1);
-    /// [`Batch::input_frames`] makes the model's float input of them.
-    pub frames: Tensor,
+    /// Frames [B,S,H,W,3] u8 at the shards' image size (S = 1 passive, else T + 1), in a
+    /// buffer the loader reuses once the batch is dropped; [`Batch::input_frames`] makes the
+    /// model's float input of them.
+    pub frames: FrameBuffer,
     /// b_0 [B,4] float in model-input pixels.
     pub b0: Tensor,
     /// Class, amodal box (model-input pixels) and cropped amodal-mask targets.
@@ -120,10 +122,16 @@ impl Batch {
 
     /// The model's input: [B,S,3,h,w] float in [0,1] on `device` ([`frames_to_input`]).
     pub fn input_frames(&self, input: &InputConfig, device: Device) -> Result<Tensor> {
-        let s = self.frames.size();
-        let (b, steps) = (s[0], s[1]);
-        let flat = self.frames.view([b * steps, s[2], s[3], s[4]]);
-        Ok(frames_to_input(&flat, input, device)?.view([b, steps, 3, input.height, input.width]))
+        let [b, steps, h, w, c] = self.frames.shape();
+        self.frames.map_view(|t| {
+            Ok(frames_to_input(&t.view([b * steps, h, w, c]), input, device)?.view([
+                b,
+                steps,
+                3,
+                input.height,
+                input.width,
+            ]))
+        })
     }
 }
 
@@ -151,6 +159,7 @@ pub struct Loader {
     index: Arc<EpisodeIndex>,
     cfg: LoaderConfig,
     pool: Arc<rayon::ThreadPool>,
+    buffers: Arc<FramePool>,
 }
 
 impl Loader {
@@ -167,10 +176,14 @@ impl Loader {
             .thread_name(|i| format!("evr-decode-{i}"))
             .build()
             .map_err(|e| Error::Loader(format!("thread pool: {e}")))?;
+        // Batches alive at once: the prefetch queue, the two being built (decode, finish), the
+        // consumer's.
+        let buffers = FramePool::new(cfg.prefetch.max(1) + 3);
         Ok(Loader {
             index: Arc::new(index),
             cfg,
             pool: Arc::new(pool),
+            buffers,
         })
     }
 
@@ -272,23 +285,38 @@ impl Loader {
             rows.dedup();
         }
         let mut cache: HashMap<(usize, usize), HashMap<usize, EpisodeRecord>> = HashMap::new();
-        for chunk in plan {
-            let batch = self.next_batch(&chunk, &mut cache, &uses);
-            let failed = batch.is_err();
-            if tx.send(batch).is_err() || failed {
-                return;
+        // Two stages: this thread reads and decodes batch k + 1 on the pool while a second one
+        // finishes batch k (mask targets, boxes), so the pool does not wait on that serial part.
+        std::thread::scope(|scope| {
+            // A rendezvous: at most one decoded batch waits for the second stage.
+            let (dtx, drx) = sync_channel::<Result<Decoded>>(0);
+            scope.spawn(move || {
+                for d in drx {
+                    let batch = d.and_then(|d| self.finish(d));
+                    let failed = batch.is_err();
+                    if tx.send(batch).is_err() || failed {
+                        return;
+                    }
+                }
+            });
+            for chunk in plan {
+                let decoded = self.next_batch(&chunk, &mut cache, &uses);
+                let failed = decoded.is_err();
+                if dtx.send(decoded).is_err() || failed {
+                    return;
+                }
             }
-        }
+        });
     }
 
     /// Reads the row groups `chunk` needs (in parallel), takes its records out of the cache
-    /// and decodes them into a batch.
+    /// and decodes their frames and masks.
     fn next_batch(
         &self,
         chunk: &[usize],
         cache: &mut HashMap<(usize, usize), HashMap<usize, EpisodeRecord>>,
         uses: &HashMap<(usize, usize), Vec<usize>>,
-    ) -> Result<Batch> {
+    ) -> Result<Decoded> {
         let idx = &self.index;
         let mut missing: Vec<(usize, usize)> = chunk
             .iter()
@@ -328,75 +356,113 @@ impl Loader {
             }
             records.push((i, rec));
         }
-        self.collate(&records)
+        self.decode(records)
     }
 
-    /// Decodes frames and masks of `records` on the pool and stacks them into a batch.
-    fn collate(&self, records: &[(usize, EpisodeRecord)]) -> Result<Batch> {
+    /// Decodes the frames and frame 0's amodal mask of `records` on the pool.
+    fn decode(&self, records: Vec<(usize, EpisodeRecord)>) -> Result<Decoded> {
         let idx = &self.index;
         let c = idx.canvas;
-        let (w, h) = (c.width as usize, c.height as usize);
-        let frame_len = w * h * 3;
+        let frame_len = c.width as usize * c.height as usize * 3;
         let s = idx.frames_per_sample();
         let replicate = idx.view.replicate_first || idx.view.paths == Paths::Passive;
         let b = records.len() as i64;
-        // Frames are decoded straight into the batch tensor: at paper size a batch is 135 MB,
-        // and a staging buffer plus a copy doubled the page faults and memory traffic.
-        let frames = Tensor::empty(
-            [b, s as i64, h as i64, w as i64, 3],
-            (Kind::Uint8, Device::Cpu),
-        );
-        let mut view = U8View::of(&frames)?;
-        let pixels = view.bytes();
-        advise_huge_pages(pixels);
-        // Frame 0's amodal mask per row (the evaluator reads visible masks from the shards
-        // itself, so the loader does not decode them).
-        let decoded: Vec<Mask> = self.pool.install(|| {
-            pixels
-                .par_chunks_mut(s * frame_len)
-                .zip(records.par_iter())
-                .map(|(out, (i, rec))| {
-                    let e = idx.episodes[*i];
-                    let path = &idx.files[e.file];
-                    let at = |m: String| Error::Data {
-                        path: path.clone(),
-                        message: format!("row group {} row {}: {m}", e.group, e.row),
-                    };
-                    if rec.frames.len() != idx.steps + 1 || rec.amodal_mask.is_empty() {
-                        return Err(at(format!(
-                            "{} frames and {} amodal masks, want {}",
-                            rec.frames.len(),
-                            rec.amodal_mask.len(),
-                            idx.steps + 1
-                        )));
-                    }
-                    let decode_n = if replicate { 1 } else { s };
-                    for (t, dst) in out.chunks_mut(frame_len).take(decode_n).enumerate() {
-                        decode_rgb_into(&rec.frames[t].bytes, c.width, c.height, dst)
-                            .map_err(|err| at(format!("frame {t}: {err}")))?;
-                    }
-                    if replicate && s > 1 {
-                        let (first, rest) = out.split_at_mut(frame_len);
+        let at = |i: usize, m: String| {
+            let e = idx.episodes[i];
+            Error::Data {
+                path: idx.files[e.file].clone(),
+                message: format!("row group {} row {}: {m}", e.group, e.row),
+            }
+        };
+        for (i, rec) in &records {
+            if rec.frames.len() != idx.steps + 1 || rec.amodal_mask.is_empty() {
+                return Err(at(
+                    *i,
+                    format!(
+                        "{} frames and {} amodal masks, want {}",
+                        rec.frames.len(),
+                        rec.amodal_mask.len(),
+                        idx.steps + 1
+                    ),
+                ));
+            }
+        }
+        // Frames are decoded straight into the batch's buffer, one frame per task (a sample's
+        // eleven frames as one task left a thread idle at the end of a batch).
+        let mut frames = self.buffers.take([
+            b,
+            s as i64,
+            i64::from(c.height),
+            i64::from(c.width),
+            3,
+        ])?;
+        let decode_n = if replicate { 1 } else { s };
+        self.pool.install(|| {
+            frames
+                .bytes_mut()
+                .par_chunks_mut(frame_len)
+                .enumerate()
+                .filter(|(j, _)| j % s < decode_n)
+                .try_for_each(|(j, dst)| {
+                    let ((i, rec), t) = (&records[j / s], j % s);
+                    decode_rgb_into(&rec.frames[t].bytes, c.width, c.height, dst)
+                        .map_err(|err| at(*i, format!("frame {t}: {err}")))
+                })
+        })?;
+        if replicate && s > 1 {
+            self.pool.install(|| {
+                frames
+                    .bytes_mut()
+                    .par_chunks_mut(s * frame_len)
+                    .for_each(|sample| {
+                        let (first, rest) = sample.split_at_mut(frame_len);
                         for dst in rest.chunks_mut(frame_len) {
                             dst.copy_from_slice(first);
                         }
-                    }
+                    });
+            });
+        }
+        // Frame 0's amodal mask per row (the evaluator reads visible masks from the shards
+        // itself, so the loader does not decode them).
+        let decoded: Vec<Mask> = self.pool.install(|| {
+            records
+                .par_iter()
+                .map(|(i, rec)| {
                     let amodal = Mask::from_rle(&rec.amodal_mask[0])
-                        .map_err(|err| at(format!("amodal_mask[0]: {err}")))?;
+                        .map_err(|err| at(*i, format!("amodal_mask[0]: {err}")))?;
                     if (amodal.width, amodal.height) != (c.canvas_width(), c.canvas_height()) {
-                        return Err(at(format!(
-                            "amodal_mask[0] is {}x{}, the canvas {}x{}",
-                            amodal.width,
-                            amodal.height,
-                            c.canvas_width(),
-                            c.canvas_height()
-                        )));
+                        return Err(at(
+                            *i,
+                            format!(
+                                "amodal_mask[0] is {}x{}, the canvas {}x{}",
+                                amodal.width,
+                                amodal.height,
+                                c.canvas_width(),
+                                c.canvas_height()
+                            ),
+                        ));
                     }
                     Ok(amodal)
                 })
                 .collect::<Result<Vec<_>>>()
         })?;
+        Ok(Decoded {
+            records,
+            frames,
+            amodal: decoded,
+        })
+    }
 
+    /// Stacks a decoded batch's boxes, mask targets and metadata.
+    fn finish(&self, d: Decoded) -> Result<Batch> {
+        let Decoded {
+            records,
+            frames,
+            amodal: decoded,
+        } = d;
+        let idx = &self.index;
+        let c = idx.canvas;
+        let b = records.len() as i64;
         let (sx, sy) = (
             self.cfg.input.width as f32 / c.width as f32,
             self.cfg.input.height as f32 / c.height as f32,
@@ -457,71 +523,11 @@ impl Loader {
     }
 }
 
-/// A mutable byte view of a freshly allocated, contiguous u8 CPU tensor, borrowed for as long
-/// as the view lives (tch has no safe way to fill a tensor in place from Rust threads).
-struct U8View<'a> {
-    ptr: *mut u8,
-    len: usize,
-    _tensor: std::marker::PhantomData<&'a mut Tensor>,
-}
-
-impl<'a> U8View<'a> {
-    /// Fails unless `t` is a contiguous u8 tensor on the CPU.
-    fn of(t: &'a Tensor) -> Result<U8View<'a>> {
-        if t.kind() != Kind::Uint8 || t.device() != Device::Cpu || !t.is_contiguous() {
-            return Err(Error::Shape(format!(
-                "a byte view needs a contiguous u8 CPU tensor, not {:?} on {:?}",
-                t.kind(),
-                t.device()
-            )));
-        }
-        let len = t.numel();
-        Ok(U8View {
-            ptr: if len == 0 {
-                std::ptr::NonNull::dangling().as_ptr()
-            } else {
-                t.data_ptr() as *mut u8
-            },
-            len,
-            _tensor: std::marker::PhantomData,
-        })
-    }
-
-    /// The tensor's bytes.
-    fn bytes(&mut self) -> &mut [u8] {
-        // SAFETY: `ptr` is the start of `len` contiguous bytes owned by the tensor, which
-        // outlives the view (the lifetime), and the loader created the tensor itself, so no
-        // other handle reads or writes its storage while the view is alive.
-        unsafe { std::slice::from_raw_parts_mut(self.ptr, self.len) }
-    }
-}
-
-/// Asks Linux to back `bytes` with transparent huge pages before they are first written. A
-/// paper-size batch is 135 MB, a fresh mapping each time; faulting it in 4 KiB pages took a
-/// third of the decode threads' time (`docs/benchmarks.md`). Advice only: where THP is off, or
-/// on other systems, nothing changes.
-fn advise_huge_pages(bytes: &mut [u8]) {
-    #[cfg(target_os = "linux")]
-    {
-        // Below a few huge pages the buffer may share a heap arena with other allocations.
-        const MIN: usize = 8 << 20;
-        if bytes.len() < MIN {
-            return;
-        }
-        // SAFETY: sysconf has no preconditions.
-        let page = usize::try_from(unsafe { libc::sysconf(libc::_SC_PAGESIZE) }).unwrap_or(4096);
-        let start = (bytes.as_mut_ptr() as usize).next_multiple_of(page);
-        let end = (bytes.as_mut_ptr() as usize + bytes.len()) / page * page;
-        if end > start {
-            // SAFETY: [start, end) lies inside `bytes`, which this thread holds mutably;
-            // MADV_HUGEPAGE changes neither the mapping's contents nor its validity.
-            unsafe {
-                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
-            }
-        }
-    }
-    #[cfg(not(target_os = "linux"))]
-    let _ = bytes;
+/// A batch between its two stages: the records, their decoded frames and amodal masks.
+struct Decoded {
+    records: Vec<(usize, EpisodeRecord)>,
+    frames: FrameBuffer,
+    amodal: Vec<Mask>,
 }
 
 /// The batches of one epoch, produced by a background thread; dropping it stops the thread.

@@ -2,6 +2,7 @@
 //! wants (the dataset) and a [`Loader`] that turns them into [`Batch`]es (the batcher), with
 //! parallel frame decoding and prefetch. `docs/training.md` describes the order and the views.
 
+pub mod frames;
 pub mod index;
 pub mod loader;
 
