@@ -17,6 +17,29 @@ pub fn describe() -> String {
     )
 }
 
+/// Makes libtorch's CPU ops called from *this* thread run on this thread alone, without
+/// touching other threads or oneDNN's caches (unlike `tch::set_num_threads`, which is also the
+/// default for threads started later and empties oneDNN's primitive cache). OpenMP's thread
+/// count is a per-thread setting, set here through the `omp_set_num_threads` that libtorch
+/// loaded. For background threads whose few small ops would otherwise start an OpenMP team
+/// that spins on the cores the decode threads need. Returns whether the symbol was found.
+pub fn single_threaded_ops_here() -> bool {
+    #[cfg(unix)]
+    {
+        // SAFETY: dlsym with RTLD_DEFAULT and a NUL-terminated name has no preconditions.
+        let sym = unsafe { libc::dlsym(libc::RTLD_DEFAULT, c"omp_set_num_threads".as_ptr()) };
+        if sym.is_null() {
+            return false;
+        }
+        // SAFETY: `omp_set_num_threads` has this C signature in every OpenMP runtime.
+        let set: extern "C" fn(libc::c_int) = unsafe { std::mem::transmute(sym) };
+        set(1);
+        true
+    }
+    #[cfg(not(unix))]
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -32,5 +55,18 @@ mod tests {
         // Interior pixels sum 3×3×3 ones.
         assert_eq!(y.double_value(&[0, 0, 4, 4]), 27.0);
         assert!(describe().contains("libtorch"));
+    }
+
+    #[test]
+    fn single_threaded_ops_apply_to_the_calling_thread_only() {
+        let before = tch::get_num_threads();
+        let inside = std::thread::spawn(|| {
+            let found = single_threaded_ops_here();
+            (found, tch::get_num_threads())
+        })
+        .join()
+        .unwrap();
+        assert_eq!(inside, (true, 1), "libtorch's OpenMP is loaded and obeys");
+        assert_eq!(tch::get_num_threads(), before);
     }
 }

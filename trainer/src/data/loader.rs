@@ -291,6 +291,7 @@ impl Loader {
             // A rendezvous: at most one decoded batch waits for the second stage.
             let (dtx, drx) = sync_channel::<Result<Decoded>>(0);
             scope.spawn(move || {
+                crate::device::single_threaded_ops_here();
                 for d in drx {
                     let batch = d.and_then(|d| self.finish(d));
                     let failed = batch.is_err();
