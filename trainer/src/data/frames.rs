@@ -28,7 +28,9 @@ impl FramePool {
     pub(crate) fn take(self: &Arc<Self>, shape: [i64; 5]) -> Result<FrameBuffer> {
         let len = shape
             .iter()
-            .try_fold(1usize, |n, &d| usize::try_from(d).ok().and_then(|d| n.checked_mul(d)))
+            .try_fold(1usize, |n, &d| {
+                usize::try_from(d).ok().and_then(|d| n.checked_mul(d))
+            })
             .ok_or_else(|| Error::Shape(format!("frame buffer of shape {shape:?}")))?;
         let reused = {
             let mut free = self.free.lock().unwrap_or_else(|p| p.into_inner());
@@ -182,7 +184,11 @@ mod tests {
         assert_eq!(float.double_value(&[0, 1, 2, 3, 2]), 71.0);
         drop(a);
         let b = pool.take(shape).unwrap();
-        assert_eq!(b.bytes().as_ptr(), ptr, "the idle buffer is handed out again");
+        assert_eq!(
+            b.bytes().as_ptr(),
+            ptr,
+            "the idle buffer is handed out again"
+        );
         // Another size gets a new buffer; a second idle one beyond `keep` is freed.
         let c = pool.take([1, 1, 1, 1, 3]).unwrap();
         assert_eq!(c.bytes().len(), 3);

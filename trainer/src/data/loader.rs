@@ -124,13 +124,15 @@ impl Batch {
     pub fn input_frames(&self, input: &InputConfig, device: Device) -> Result<Tensor> {
         let [b, steps, h, w, c] = self.frames.shape();
         self.frames.map_view(|t| {
-            Ok(frames_to_input(&t.view([b * steps, h, w, c]), input, device)?.view([
-                b,
-                steps,
-                3,
-                input.height,
-                input.width,
-            ]))
+            Ok(
+                frames_to_input(&t.view([b * steps, h, w, c]), input, device)?.view([
+                    b,
+                    steps,
+                    3,
+                    input.height,
+                    input.width,
+                ]),
+            )
         })
     }
 }
@@ -390,13 +392,9 @@ impl Loader {
         }
         // Frames are decoded straight into the batch's buffer, one frame per task (a sample's
         // eleven frames as one task left a thread idle at the end of a batch).
-        let mut frames = self.buffers.take([
-            b,
-            s as i64,
-            i64::from(c.height),
-            i64::from(c.width),
-            3,
-        ])?;
+        let mut frames =
+            self.buffers
+                .take([b, s as i64, i64::from(c.height), i64::from(c.width), 3])?;
         let decode_n = if replicate { 1 } else { s };
         self.pool.install(|| {
             frames

@@ -11,6 +11,7 @@ pub mod config;
 pub mod conv_gru;
 pub mod heads;
 pub mod loss;
+pub mod pool;
 pub mod roi;
 
 use crate::{Error, Result};

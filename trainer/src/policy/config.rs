@@ -60,6 +60,10 @@ pub enum Baseline {
     BatchMean,
     /// An exponential moving average of the return per step, over updates.
     Ema,
+    /// The mean return, at the same step, of the other samples of the same instance in the
+    /// update (needs `samples_per_instance` ≥ 2; Kool et al. 2019, "Buy 4 REINFORCE samples,
+    /// get a baseline for free"): it removes the instance's own level from the advantage.
+    LeaveOneOut,
 }
 
 /// REINFORCE with RMSProp (paper §4.2: lr 0.00004, eps 0.00005, T = 10).
@@ -74,6 +78,9 @@ pub struct ReinforceConfig {
     pub eps: f64,
     /// Episodes stepped together per update (the vector of environments).
     pub envs: usize,
+    /// Episodes played per training instance in an update (`envs` / this many instances each);
+    /// 1 for one episode each.
+    pub samples_per_instance: usize,
     /// Policy updates in all.
     pub updates: u64,
     /// Variance-reducing baseline.
@@ -149,6 +156,21 @@ impl PolicyConfig {
                 "envs, updates and val_every must be positive".into(),
             );
         }
+        if t.samples_per_instance == 0 || t.envs % t.samples_per_instance != 0 {
+            return bad(
+                "training.samples_per_instance",
+                format!(
+                    "{} must be positive and divide envs ({})",
+                    t.samples_per_instance, t.envs
+                ),
+            );
+        }
+        if t.baseline == Baseline::LeaveOneOut && t.samples_per_instance < 2 {
+            return bad(
+                "training.baseline",
+                "leave_one_out needs samples_per_instance ≥ 2".into(),
+            );
+        }
         if !(0.0..1.0).contains(&t.baseline_decay) {
             return bad(
                 "training.baseline_decay",
@@ -214,5 +236,17 @@ mod tests {
         v["training"]["lr_typo"] = 1.into();
         let e = PolicyConfig::from_json(&v.to_string()).unwrap_err();
         assert!(e.contains("lr_typo"), "{e}");
+        // Samples per instance must divide envs (8); leave-one-out needs two or more.
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["training"]["samples_per_instance"] = 3.into();
+        let e = PolicyConfig::from_json(&v.to_string()).unwrap_err();
+        assert!(e.contains("samples_per_instance"), "{e}");
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["training"]["baseline"] = "leave_one_out".into();
+        v["training"]["samples_per_instance"] = 1.into();
+        let e = PolicyConfig::from_json(&v.to_string()).unwrap_err();
+        assert!(e.contains("leave_one_out"), "{e}");
+        v["training"]["samples_per_instance"] = 4.into();
+        assert!(PolicyConfig::from_json(&v.to_string()).is_ok());
     }
 }

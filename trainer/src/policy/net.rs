@@ -2,6 +2,7 @@
 //! max-pool} blocks → features, concatenated with an embedding of a_{t−1} → one-layer GRU →
 //! linear → logits over the six actions. Variables live under `policy.*`.
 use super::config::PolicyConfig;
+use crate::model::pool::max_pool2d;
 use crate::{Error, Result};
 use evr_generator::actions::Action;
 use tch::nn::{Module, ModuleT, RNN};
@@ -108,17 +109,14 @@ impl PolicyNet {
                 want[0], want[1], want[2]
             )));
         }
-        // Channels-last activations would make this forward pass ~2x faster on a CPU (measured:
-        // 50 against 108 ms for 32 observations at 96x120), but they change the convolutions'
-        // rounding, and the ci config's REINFORCE run is sensitive to that: with them it
-        // collapsed onto "right" (val reward -0.89) instead of "backward" (-0.309). Kept off
-        // until the ci config is tuned to be robust (docs/training.md).
+        // The convolutions stay on contiguous activations: channels-last ones round
+        // differently, and the ci config's REINFORCE run is sensitive to that (it collapsed
+        // onto another action, docs/training.md), for no measurable gain in `evr bench env`
+        // since the environment stopped re-creating oneDNN's primitives. Only the pooling goes
+        // through channels-last, which is exact.
         let mut x = obs.shallow_clone();
         for (conv, bn) in &self.blocks {
-            x = bn
-                .forward_t(&conv.forward(&x), train)
-                .relu()
-                .max_pool2d_default(2);
+            x = max_pool2d(&bn.forward_t(&conv.forward(&x), train).relu(), 2, 2, 0);
         }
         let x = Tensor::cat(&[x.flatten(1, -1), self.embed.forward(&state.prev)], 1);
         let hidden = self.gru.step(&x, &state.hidden);

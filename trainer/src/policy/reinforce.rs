@@ -400,7 +400,11 @@ fn run(
     if let Some(n) = opts.val_instances {
         val_set.truncate(n);
     }
-    let per_epoch = (train_set.len() / tc.envs) as u64;
+    // Each update plays `envs` episodes: `envs / samples_per_instance` instances, each
+    // `samples_per_instance` times side by side.
+    let k_samples = tc.samples_per_instance.max(1);
+    let per_update = tc.envs / k_samples;
+    let per_epoch = (train_set.len() / per_update.max(1)) as u64;
     if per_epoch == 0 || val_set.is_empty() {
         return Err(io_err(
             &opts.data,
@@ -485,10 +489,11 @@ fn run(
             Rng::derived(opts.seed, "policy-order", epoch).shuffle(&mut idx);
             order = (epoch, idx);
         }
-        let k = (pos.step % per_epoch) as usize * tc.envs;
-        let batch: Vec<InstanceRecord> = order.1[k..k + tc.envs]
+        let k = (pos.step % per_epoch) as usize * per_update;
+        let batch: Vec<InstanceRecord> = order.1[k..k + per_update]
             .iter()
-            .map(|&i| train_set[i].clone())
+            .flat_map(|&i| std::iter::repeat_n(&train_set[i], k_samples))
+            .cloned()
             .collect();
         let mut rng = Rng::derived(opts.seed, "policy-actions", pos.step);
         let played = play(
@@ -513,10 +518,13 @@ fn run(
         let mean: Vec<f64> = (0..t_max)
             .map(|t| g.iter().map(|gi| gi[t]).sum::<f64>() / n as f64)
             .collect();
-        let base: Vec<f64> = match tc.baseline {
-            Baseline::None => vec![0.0; t_max],
-            Baseline::BatchMean => mean.clone(),
-            Baseline::Ema => {
+        // b[n][t]: per episode, since the leave-one-out baseline differs per sample.
+        let shared = |b: Vec<f64>| vec![b; n];
+        let base: Vec<Vec<f64>> = match tc.baseline {
+            Baseline::None => shared(vec![0.0; t_max]),
+            Baseline::BatchMean => shared(mean.clone()),
+            Baseline::LeaveOneOut => leave_one_out(&g, k_samples),
+            Baseline::Ema => shared({
                 let b = if optim.ema_set {
                     Vec::<f64>::try_from(&optim.ema)?
                 } else {
@@ -531,11 +539,11 @@ fn run(
                 optim.ema = Tensor::from_slice(&next);
                 optim.ema_set = true;
                 b
-            }
+            }),
         };
         let mut adv = Vec::with_capacity(t_max * n);
         for t in 0..t_max {
-            adv.extend(g.iter().map(|gi| (gi[t] - base[t]) as f32));
+            adv.extend((0..n).map(|i| (g[i][t] - base[i][t]) as f32));
         }
         let adv = Tensor::from_slice(&adv)
             .view([t_max as i64, n as i64])
@@ -618,6 +626,23 @@ fn run(
     })
 }
 
+/// The leave-one-out baseline b[n][t] of returns `g` [n][t] whose rows come in groups of `k`
+/// samples of one instance: the mean of the group's other rows at each step.
+fn leave_one_out(g: &[Vec<f64>], k: usize) -> Vec<Vec<f64>> {
+    let k = k.max(2);
+    g.iter()
+        .enumerate()
+        .map(|(i, gi)| {
+            let group = &g[(i / k) * k..((i / k + 1) * k).min(g.len())];
+            let others = (group.len() - 1).max(1) as f64;
+            gi.iter()
+                .enumerate()
+                .map(|(t, git)| (group.iter().map(|gj| gj[t]).sum::<f64>() - git) / others)
+                .collect()
+        })
+        .collect()
+}
+
 /// Scores the greedy policy on val, logs it, and keeps it as the best checkpoint when its
 /// mean reward is the highest so far (returned then).
 #[allow(clippy::too_many_arguments)]
@@ -689,4 +714,34 @@ pub fn load_policy(
     let net = PolicyNet::new(&vs, &cfg)?;
     checkpoint::load(&ckpt, &vs, None)?;
     Ok((vs, net, ckpt, run))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_leave_one_out_baseline_is_the_mean_of_the_instances_other_samples() {
+        // Two instances, two samples each, two steps.
+        let g = vec![
+            vec![1.0, 10.0],
+            vec![3.0, 20.0],
+            vec![-5.0, 0.0],
+            vec![7.0, 4.0],
+        ];
+        let b = leave_one_out(&g, 2);
+        assert_eq!(
+            b,
+            vec![
+                vec![3.0, 20.0],
+                vec![1.0, 10.0],
+                vec![7.0, 4.0],
+                vec![-5.0, 0.0]
+            ]
+        );
+        // Three samples: the mean of the two others.
+        let b = leave_one_out(&g[..3], 3);
+        assert_eq!(b[0], vec![-1.0, 10.0]);
+        assert_eq!(b[2], vec![2.0, 15.0]);
+    }
 }

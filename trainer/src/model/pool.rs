@@ -1,0 +1,65 @@
+//! Max-pooling on the CPU through libtorch's channels-last kernel. libtorch pools a contiguous
+//! [N,C,H,W] map with a scalar loop and a channels-last one with vectorised code: for the `ci`
+//! sizes the copy into channels-last and back plus the vectorised pool take 0.4–0.5× the time
+//! (2×2 pools of the policy at 32×8×92×116: 9.3 against 17.9 ms; the stem pool of the `ci`
+//! backbone at 16×16×48×60: 5.0 against 13.4 ms; no gain at the paper's 64 channels). A maximum
+//! is exact and both kernels keep the first maximum of a window for the backward pass, so the
+//! values and the gradients are the same bits either way (tested below); only the time changes.
+use tch::{Device, Tensor};
+
+/// `max_pool2d` of an [N,C,H,W] map (kernel, stride, padding, no dilation, floor) in the
+/// memory format libtorch would give: a contiguous map on the CPU goes through channels-last
+/// and comes back contiguous, anything else is pooled directly.
+pub fn max_pool2d(x: &Tensor, kernel: i64, stride: i64, padding: i64) -> Tensor {
+    let pool = |x: &Tensor| {
+        x.max_pool2d(
+            [kernel, kernel],
+            [stride, stride],
+            [padding, padding],
+            [1, 1],
+            false,
+        )
+    };
+    // A channels-last input already takes the fast kernel, and its output must stay
+    // channels-last: the layers after it round differently on another layout.
+    if x.device() != Device::Cpu || x.dim() != 4 || !x.is_contiguous() {
+        return pool(x);
+    }
+    pool(&x.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])).contiguous()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Kind;
+
+    #[test]
+    fn pooling_through_channels_last_changes_no_bit_of_values_or_gradients() {
+        tch::manual_seed(1);
+        // Flat regions make ties (rendered walls do), which both kernels must break alike.
+        let flat = Tensor::rand([2, 3, 9, 11], (Kind::Float, Device::Cpu)).round();
+        let noisy = Tensor::randn([2, 3, 9, 11], (Kind::Float, Device::Cpu));
+        for x in [flat, noisy] {
+            for (k, s, p) in [(2, 2, 0), (3, 2, 1)] {
+                let a = x.copy().set_requires_grad(true);
+                let b = x.copy().set_requires_grad(true);
+                let pa = a.max_pool2d([k, k], [s, s], [p, p], [1, 1], false);
+                let pb = max_pool2d(&b, k, s, p);
+                assert!(pb.is_contiguous());
+                assert!(pa.equal(&pb), "values, kernel {k}");
+                let w = Tensor::randn(pa.size(), (Kind::Float, Device::Cpu));
+                (&pa * &w).sum(Kind::Float).backward();
+                (&pb * &w).sum(Kind::Float).backward();
+                assert!(a.grad().equal(&b.grad()), "gradients, kernel {k}");
+                // A channels-last map (the backbone's, from the loader's permuted frames)
+                // keeps its layout.
+                let cl = x.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2]);
+                let (pc, pd) = (
+                    cl.max_pool2d([k, k], [s, s], [p, p], [1, 1], false),
+                    max_pool2d(&cl, k, s, p),
+                );
+                assert!(pc.equal(&pd) && pc.stride() == pd.stride());
+            }
+        }
+    }
+}
