@@ -260,7 +260,9 @@ impl ResNetC4 {
         let stem = self
             .bn1
             .forward(&x.apply(&self.conv1), train && self.freeze_at < 1);
-        let mut y = super::pool::max_pool2d(&stem.relu(), 3, 2, 1);
+        let mut y = stem
+            .relu()
+            .max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false);
         for (i, l) in self.layers.iter().enumerate() {
             y = l.forward(&y, train && self.freeze_at < i as u32 + 2);
         }

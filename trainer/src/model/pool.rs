@@ -1,10 +1,12 @@
 //! Max-pooling on the CPU through libtorch's channels-last kernel. libtorch pools a contiguous
-//! [N,C,H,W] map with a scalar loop and a channels-last one with vectorised code: for the `ci`
-//! sizes the copy into channels-last and back plus the vectorised pool take 0.4–0.5× the time
-//! (2×2 pools of the policy at 32×8×92×116: 9.3 against 17.9 ms; the stem pool of the `ci`
-//! backbone at 16×16×48×60: 5.0 against 13.4 ms; no gain at the paper's 64 channels). A maximum
-//! is exact and both kernels keep the first maximum of a window for the backward pass, so the
-//! values and the gradients are the same bits either way (tested below); only the time changes.
+//! [N,C,H,W] map with a scalar loop and a channels-last one with vectorised code: for the
+//! policy's small maps the copy into channels-last and back plus the vectorised pool take about
+//! half the time (its four 2×2 pools at 32 observations of 96×120: 14 against 30 ms). A
+//! maximum is exact and both kernels keep the first maximum of a window for the backward pass,
+//! so the values and the gradients are the same bits either way (tested below); only the time
+//! changes. (The backbone's stem pool already gets channels-last maps from the loader's
+//! permuted frames, and at the paper's 64 channels the detour gains nothing, so it pools
+//! directly.)
 use tch::{Device, Tensor};
 
 /// `max_pool2d` of an [N,C,H,W] map (kernel, stride, padding, no dilation, floor) in the
