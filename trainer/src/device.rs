@@ -26,6 +26,9 @@ pub fn describe() -> String {
 pub fn single_threaded_ops_here() -> bool {
     #[cfg(unix)]
     {
+        // libtorch sets a thread's OpenMP count lazily, at the thread's first parallel op,
+        // from the process-wide `tch::set_num_threads`; have that happen first, then override.
+        let _ = tch::get_num_threads();
         // SAFETY: dlsym with RTLD_DEFAULT and a NUL-terminated name has no preconditions.
         let sym = unsafe { libc::dlsym(libc::RTLD_DEFAULT, c"omp_set_num_threads".as_ptr()) };
         if sym.is_null() {
@@ -59,9 +62,12 @@ mod tests {
 
     #[test]
     fn single_threaded_ops_apply_to_the_calling_thread_only() {
+        // A process-wide count, as `evr train --threads` sets it, is applied lazily per thread.
         let before = tch::get_num_threads();
+        tch::set_num_threads(before);
         let inside = std::thread::spawn(|| {
             let found = single_threaded_ops_here();
+            let _ = Tensor::ones([64, 64], (Kind::Float, Device::Cpu)).sum(Kind::Float);
             (found, tch::get_num_threads())
         })
         .join()
