@@ -251,3 +251,48 @@ fn bench_codec_prints_json_last() {
     );
     assert!(codecs.iter().all(|c| c["ms"].as_f64().unwrap() >= 0.0));
 }
+
+#[test]
+fn bench_loader_prints_its_rates_and_the_training_overhead_json_last() {
+    let d = tmp("bench-loader");
+    let out = d.to_str().unwrap();
+    let run = |steps: &str| {
+        let o = evr(&[
+            "bench",
+            "loader",
+            "--profile",
+            "fixture",
+            "--houses",
+            "2",
+            "--out",
+            out,
+            "--config",
+            "manifests/models/fixture.json",
+            "--batch",
+            "2",
+            "--batches",
+            "5",
+            "--train-steps",
+            steps,
+            "--no-peer",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = String::from_utf8_lossy(&o.stdout).to_string();
+        serde_json::from_str::<serde_json::Value>(text.lines().last().unwrap()).unwrap()
+    };
+    let v = run("2");
+    for k in [
+        "decoded_frames_per_second",
+        "decode_only_frames_per_second",
+        "step_seconds_preloaded",
+        "step_seconds_loader",
+    ] {
+        assert!(v[k].as_f64().unwrap() > 0.0, "{k}: {v}");
+    }
+    assert!(v["overhead_fraction"].as_f64().unwrap().is_finite());
+    // Without training steps only the loader is measured; the training fields are null.
+    let v = run("0");
+    assert!(v["decoded_frames_per_second"].as_f64().unwrap() > 0.0);
+    assert!(v["overhead_fraction"].is_null() && v["step_seconds_loader"].is_null());
+    std::fs::remove_dir_all(&d).ok();
+}

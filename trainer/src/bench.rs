@@ -77,7 +77,8 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     let index = EpisodeIndex::open(&o.data, Split::Train, View::of(Paths::Shortest))?;
     let loader = Loader::new(index, LoaderConfig::training(&cfg, batch, o.threads, 1))?;
     let per_epoch = loader.batches_per_epoch();
-    let need = o.train_steps + 1;
+    // Epoch 2 serves every loader block's steps plus its untimed first step.
+    let need = (o.train_steps + o.train_steps.div_ceil(BLOCK)).max(1);
     if per_epoch < need {
         return Err(Error::Data {
             path: o.data.clone(),
@@ -94,7 +95,7 @@ pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     let mut n = 0;
     let mut left = o.batches;
     for epoch in 0.. {
-        if left == 0 || per_epoch == 0 {
+        if left == 0 {
             break;
         }
         let take = left.min(per_epoch);
@@ -166,50 +167,69 @@ fn decode_ceiling(index: &EpisodeIndex, threads: usize) -> Result<f64> {
     Ok(n as f64 / t.elapsed().as_secs_f64())
 }
 
+/// Steps of one kind in [`train_passes`] before switching to the other.
+const BLOCK: usize = 5;
+
 /// Passes 2 and 3 of [`loader_bench`]: mean step seconds on preloaded batches and through the
-/// loader.
+/// loader. The two kinds alternate in blocks of [`BLOCK`] steps, so both see the box in the
+/// same minutes (its speed drifts by tens of percent over a few minutes). Each loader block
+/// starts a fresh epoch iterator at the next unused batch with one untimed step (the window's
+/// first read, the prefetch filling) and is dropped at its end, so no decoding runs during the
+/// preloaded blocks. A few preloaded batches are cycled: a step's time does not depend on which
+/// batch it is, and at paper size a batch is 135 MB.
 fn train_passes(
     o: &LoaderBenchOptions,
     cfg: &ModelConfig,
     loader: &Loader,
     device: tch::Device,
 ) -> Result<(f64, f64)> {
-    // 2. Training on preloaded batches (one warm-up step first).
     let vs = nn::VarStore::new(device);
     let model = TemporalMaskRcnn::new(&vs, cfg)?;
     let mut sgd = Sgd::new(&vs, &cfg.training.stage1);
     let lr = cfg.training.stage1.lr * 0.1;
-    let step = |b: &crate::data::Batch, sgd: &mut Sgd| -> Result<()> {
+    let step = |b: &crate::data::Batch, sgd: &mut Sgd| -> Result<f64> {
+        let t = Instant::now();
         let frames = b.input_frames(&cfg.input, device)?;
         let out = model.forward_train(&frames, &b.b0, &b.targets, true)?;
         sgd.zero_grad();
         out.losses.total.backward();
         sgd.step(lr);
-        Ok(())
+        Ok(t.elapsed().as_secs_f64())
     };
+    let next = |it: &mut crate::data::Batches| -> Result<crate::data::Batch> {
+        it.next().unwrap_or_else(|| {
+            Err(Error::Loader(
+                "the loader ended before the benchmark's steps".into(),
+            ))
+        })
+    };
+    let n = o.train_steps;
     let pre: Vec<_> = loader
         .epoch(1, 0)
-        .take(o.train_steps + 1)
+        .take(n.min(BLOCK) + 1)
         .collect::<Result<_>>()?;
     step(&pre[0], &mut sgd)?;
-    let t = Instant::now();
-    for b in &pre[1..] {
-        step(b, &mut sgd)?;
+    let (mut pre_s, mut load_s) = (0.0, 0.0);
+    let (mut done, mut offset) = (0, 0);
+    while done < n {
+        let k = BLOCK.min(n - done);
+        for i in 0..k {
+            pre_s += step(&pre[1 + (done + i) % (pre.len() - 1)], &mut sgd)?;
+        }
+        let mut it = loader.epoch(2, offset);
+        step(&next(&mut it)?, &mut sgd)?;
+        for _ in 0..k {
+            // The wait for the batch is part of a step through the loader.
+            let t = Instant::now();
+            let b = next(&mut it)?;
+            let waited = t.elapsed().as_secs_f64();
+            load_s += waited + step(&b, &mut sgd)?;
+        }
+        drop(it);
+        offset += k + 1;
+        done += k;
     }
-    let pre_s = t.elapsed().as_secs_f64() / o.train_steps as f64;
-    drop(pre);
-
-    // 3. Training through the loader (its prefetch overlapping the steps).
-    let mut it = loader.epoch(2, 0);
-    if let Some(b) = it.next() {
-        step(&b?, &mut sgd)?;
-    }
-    let t = Instant::now();
-    for b in it.take(o.train_steps) {
-        step(&b?, &mut sgd)?;
-    }
-    let load_s = t.elapsed().as_secs_f64() / o.train_steps as f64;
-    Ok((pre_s, load_s))
+    Ok((pre_s / n as f64, load_s / n as f64))
 }
 
 /// What `evr bench env` measures.

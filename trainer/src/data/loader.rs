@@ -176,6 +176,7 @@ impl Loader {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.threads.max(1))
             .thread_name(|i| format!("evr-decode-{i}"))
+            .start_handler(|_| background_priority_here())
             .build()
             .map_err(|e| Error::Loader(format!("thread pool: {e}")))?;
         // Batches alive at once: the prefetch queue, the two being built (decode, finish), the
@@ -275,6 +276,7 @@ impl Loader {
 
     /// Builds the batches of `plan` and sends them; stops when the receiver hangs up.
     fn produce(&self, plan: Vec<Vec<usize>>, tx: SyncSender<Result<Batch>>) {
+        background_priority_here();
         let idx = &self.index;
         // The rows of each row group this plan uses: only those are read.
         let mut uses: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
@@ -294,6 +296,7 @@ impl Loader {
             let (dtx, drx) = sync_channel::<Result<Decoded>>(0);
             scope.spawn(move || {
                 crate::device::single_threaded_ops_here();
+                background_priority_here();
                 for d in drx {
                     let batch = d.and_then(|d| self.finish(d));
                     let failed = batch.is_err();
@@ -519,6 +522,18 @@ impl Loader {
             amodal_masks: decoded,
             meta,
         })
+    }
+}
+
+/// Lowers the calling thread's scheduling priority (nice 10; Linux applies it per thread).
+/// The loader's threads then take the cores when the trainer's threads wait rather than
+/// preempting one of them: a preempted thread of libtorch's OpenMP team holds up the whole
+/// team at its next barrier, so a few milliseconds of decoding could cost the step more.
+fn background_priority_here() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority has no memory preconditions; a failure only leaves the priority.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
     }
 }
 
