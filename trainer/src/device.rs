@@ -24,6 +24,12 @@ pub fn describe() -> String {
 /// loaded. For background threads whose few small ops would otherwise start an OpenMP team
 /// that spins on the cores the decode threads need. Returns whether the symbol was found.
 pub fn single_threaded_ops_here() -> bool {
+    ops_threads_here(1)
+}
+
+/// Sets the OpenMP thread count of libtorch's CPU ops called from this thread to `n` (see
+/// [`single_threaded_ops_here`]); returns whether the symbol was found.
+pub fn ops_threads_here(n: i32) -> bool {
     #[cfg(unix)]
     {
         // libtorch sets a thread's OpenMP count lazily, at the thread's first parallel op,
@@ -36,7 +42,7 @@ pub fn single_threaded_ops_here() -> bool {
         }
         // SAFETY: `omp_set_num_threads` has this C signature in every OpenMP runtime.
         let set: extern "C" fn(libc::c_int) = unsafe { std::mem::transmute(sym) };
-        set(1);
+        set(n);
         true
     }
     #[cfg(not(unix))]

@@ -28,6 +28,7 @@ use evr_generator::shards::{EpisodeRecord, InstanceRecord, PathKind};
 use evr_generator::world::World;
 use std::collections::HashMap;
 use std::sync::Arc;
+use std::sync::mpsc::{Sender, channel};
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
@@ -150,7 +151,14 @@ impl Worker {
     /// One reset or step of this worker's block: renders the poses, makes the perception's and
     /// the policy's inputs, runs the perception on the block and scores it. At a reset the
     /// target's masks are rendered too and frame 0's amodal mask becomes the ground truth.
-    fn run(&mut self, jobs: &[Job<'_>], ctx: &StepContext) -> Result<BlockOut> {
+    /// With `early`, the block's policy input is sent as soon as it exists (tagged with the
+    /// worker's index), so the main thread can run the policy while this worker perceives.
+    fn run(
+        &mut self,
+        jobs: &[Job<'_>],
+        ctx: &StepContext,
+        early: Option<(usize, &Sender<(usize, Tensor)>)>,
+    ) -> Result<BlockOut> {
         let t0 = Instant::now();
         let reset = ctx.reset;
         let mut frames = Vec::with_capacity(jobs.len());
@@ -178,6 +186,10 @@ impl Worker {
         } else {
             frames_to_input(&raw, &ctx.policy_input, ctx.device)?
         };
+        if let Some((k, tx)) = early {
+            // The main thread only reads it, as the perception below reads `x`.
+            let _ = tx.send((k, policy_input.shallow_clone()));
+        }
         if reset {
             let (sx, sy) = (
                 input.width as f32 / ctx.canvas.width as f32,
@@ -229,6 +241,10 @@ struct Job<'a> {
     /// Frame 0's amodal mask (unused at a reset, which renders it).
     gt_mask: &'a Mask,
 }
+
+/// A caller's work on a new observation's policy input, run while the workers perceive
+/// ([`VecEnv::step_then`]).
+pub type Lookahead<'a> = &'a mut dyn FnMut(&Tensor) -> Result<()>;
 
 /// What every worker shares in a step.
 struct StepContext {
@@ -382,7 +398,16 @@ impl VecEnv {
     /// and perception then overlap instead of waiting for each other. The perception's
     /// outputs do not depend on the split (checked bit for bit in `tests/policy.rs`).
     /// Returns the policy's view of the new frames and the scores.
-    fn run_workers(&mut self, reset: bool) -> Result<(Tensor, Vec<Score>)> {
+    ///
+    /// With `lookahead`, the main thread gathers the blocks' policy inputs as the workers send
+    /// them, builds the new observation [I^b, I_0, I_t] and calls `lookahead` on it while the
+    /// workers run the perception: the policy's next forward pass overlaps the perception
+    /// instead of waiting for it. The computations and their inputs are the same either way.
+    fn run_workers(
+        &mut self,
+        reset: bool,
+        lookahead: Option<Lookahead<'_>>,
+    ) -> Result<(Tensor, Vec<Score>)> {
         let ctx = StepContext {
             reset,
             camera: self.opts.profile.camera,
@@ -409,25 +434,46 @@ impl VecEnv {
         let blocks: Vec<&[Job<'_>]> = (0..n_workers)
             .map(|k| &jobs[k * n / n_workers..(k + 1) * n / n_workers])
             .collect();
+        let mut lookahead = lookahead;
+        let mut looked: Result<bool> = Ok(false);
         let results: Vec<Result<BlockOut>> = if n_workers == 1 {
             let _guard = tch::no_grad_guard();
-            vec![self.workers[0].run(blocks[0], &ctx)]
+            vec![self.workers[0].run(blocks[0], &ctx, None)]
         } else {
             let ctx = &ctx;
+            let (tx, rx) = channel::<(usize, Tensor)>();
+            let early = lookahead.is_some();
+            let (bmask, first) = (&self.bmask, &self.first);
             std::thread::scope(|s| {
                 let handles: Vec<_> = self
                     .workers
                     .iter_mut()
                     .zip(blocks)
-                    .map(|(w, block)| {
+                    .enumerate()
+                    .map(|(k, (w, block))| {
+                        let tx = early.then(|| tx.clone());
                         s.spawn(move || {
                             // One libtorch thread: new threads take the default that
                             // `VecEnv::new` set (see `WorkerThreads`).
                             let _guard = tch::no_grad_guard();
-                            w.run(block, ctx)
+                            w.run(block, ctx, tx.as_ref().map(|tx| (k, tx)))
                         })
                     })
                     .collect();
+                drop(tx);
+                if let Some(f) = lookahead.as_mut() {
+                    // Every worker sends once unless it fails first; then the channel closes
+                    // when the others finish, and the error comes with the results below.
+                    let mut parts: Vec<Option<Tensor>> = (0..n_workers).map(|_| None).collect();
+                    for (k, t) in rx.iter().take(n_workers) {
+                        parts[k] = Some(t);
+                    }
+                    if let Some(parts) = parts.into_iter().collect::<Option<Vec<Tensor>>>() {
+                        let current = Tensor::cat(&parts, 0);
+                        let first = if reset { &current } else { first };
+                        looked = f(&Tensor::cat(&[bmask, first, &current], 1)).map(|()| true);
+                    }
+                }
                 handles
                     .into_iter()
                     .map(|h| {
@@ -462,7 +508,14 @@ impl VecEnv {
                 e.gt_mask = m;
             }
         }
-        Ok((Tensor::cat(&inputs, 0), scores))
+        let current = Tensor::cat(&inputs, 0);
+        // Without worker threads (or when a worker failed before sending) the lookahead runs
+        // now, after the perception.
+        if !looked? && let Some(f) = lookahead {
+            let first = if reset { &current } else { &self.first };
+            f(&Tensor::cat(&[&self.bmask, first, &current], 1))?;
+        }
+        Ok((current, scores))
     }
 
     /// The policy's view: [I^b, I_0, I_t] with I_t the current frame at the policy's size.
@@ -473,6 +526,16 @@ impl VecEnv {
     /// Starts one episode per instance at its spawn: renders I_0 (and the target's amodal
     /// mask, the ground truth), and runs the perception on it.
     pub fn reset(&mut self, instances: &[InstanceRecord]) -> Result<Observation> {
+        self.reset_then(instances, None)
+    }
+
+    /// [`VecEnv::reset`], calling `lookahead` on the first observation's policy input as soon
+    /// as it exists, while the workers still run the perception (see [`VecEnv::step_then`]).
+    pub fn reset_then(
+        &mut self,
+        instances: &[InstanceRecord],
+        lookahead: Option<Lookahead<'_>>,
+    ) -> Result<Observation> {
         if instances.is_empty() {
             return Err(Error::Shape("reset with no instances".into()));
         }
@@ -490,7 +553,7 @@ impl VecEnv {
         }
         self.episodes = episodes;
         self.bmask = self.box_masks(instances).to_device(self.opts.device);
-        let (current, scores) = self.run_workers(true)?;
+        let (current, scores) = self.run_workers(true, lookahead)?;
         self.first = current.shallow_clone();
         for (e, s) in self.episodes.iter_mut().zip(&scores) {
             e.last_reward = s.reward;
@@ -531,6 +594,18 @@ impl VecEnv {
     /// Takes one action per episode: collision-checked moves, the new frames rendered, the
     /// perception updated, R_t returned. Errors after T steps.
     pub fn step(&mut self, actions: &[Action]) -> Result<StepOutcome> {
+        self.step_then(actions, None)
+    }
+
+    /// [`VecEnv::step`], calling `lookahead` on the new observation's policy input (the
+    /// returned `obs.policy_input`) as soon as every worker has rendered it, while the workers
+    /// still run the perception: a caller computes the policy's next forward pass there, so it
+    /// overlaps the perception instead of following it.
+    pub fn step_then(
+        &mut self,
+        actions: &[Action],
+        lookahead: Option<Lookahead<'_>>,
+    ) -> Result<StepOutcome> {
         if actions.len() != self.episodes.len() {
             return Err(Error::Shape(format!(
                 "{} actions for {} episodes",
@@ -552,7 +627,7 @@ impl VecEnv {
             e.steps += 1;
             collided.push(hit);
         }
-        let (current, scores) = self.run_workers(false)?;
+        let (current, scores) = self.run_workers(false, lookahead)?;
         let reward = self
             .episodes
             .iter_mut()

@@ -15,7 +15,7 @@ use evr_generator::rng::Rng;
 use evr_generator::shards::InstanceRecord;
 use net::PolicyNet;
 use std::time::Instant;
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Kind, Tensor, nn};
 
 /// How the actions of [`play`] are chosen.
 pub enum Chooser<'a> {
@@ -75,23 +75,61 @@ pub fn play(
             paths.len()
         )));
     }
-    let mut obs = env.reset(instances)?;
+    // The policy's forward pass for step t + 1 runs inside the environment's step t, on the
+    // new observation, while the workers still run the perception on it (`VecEnv::step_then`);
+    // `pending` carries it to the next iteration. Same inputs, same order of random draws.
+    let mut pending: Option<Result<(Tensor, nn::GRUState)>> = None;
+    let uses_policy = net.is_some() && !matches!(chooser, Chooser::Given(_));
+    let mut state = net.map(|p| p.init_state(n as i64, device));
+    // `overlapped`: on one thread, as the env's two workers hold the two cores meanwhile (an
+    // OpenMP team of two on top spun and lost time; the logits are the same bits either way,
+    // `net::tests`).
+    let forward = |obs: &Tensor, st: &net::PolicyState, overlapped: bool, policy_s: &mut f64| {
+        let p = net.ok_or_else(|| {
+            crate::Error::Shape("greedy or sampled actions need a policy network".into())
+        })?;
+        let t0 = Instant::now();
+        let threads = tch::get_num_threads();
+        if overlapped {
+            crate::device::single_threaded_ops_here();
+        }
+        let r = p.step(obs, st, train);
+        if overlapped {
+            crate::device::ops_threads_here(threads);
+        }
+        *policy_s += t0.elapsed().as_secs_f64();
+        r
+    };
+    let mut policy_s = 0.0;
+    let first_obs = {
+        let mut look = |o: &Tensor| -> Result<()> {
+            if let Some(st) = state.as_ref() {
+                pending = Some(forward(o, st, true, &mut policy_s));
+            }
+            Ok(())
+        };
+        let look: Option<env::Lookahead<'_>> = if uses_policy { Some(&mut look) } else { None };
+        env.reset_then(instances, look)?
+    };
     let mut out = Played {
         actions: vec![Vec::with_capacity(t_max); n],
         rewards: vec![Vec::with_capacity(t_max); n],
-        scores: obs.scores.iter().map(|s| vec![*s]).collect(),
+        scores: first_obs.scores.iter().map(|s| vec![*s]).collect(),
         collided: vec![Vec::with_capacity(t_max); n],
         log_probs: Vec::new(),
         entropy: Vec::new(),
         policy_s: 0.0,
     };
-    let mut state = net.map(|p| p.init_state(n as i64, device));
+    let mut obs = first_obs;
     for t in 0..t_max {
-        let actions: Vec<Action> = match (&mut chooser, net, state.as_mut()) {
-            (Chooser::Given(paths), _, _) => paths.iter().map(|p| p[t]).collect(),
-            (c, Some(p), Some(st)) => {
+        let actions: Vec<Action> = match (&mut chooser, state.as_mut()) {
+            (Chooser::Given(paths), _) => paths.iter().map(|p| p[t]).collect(),
+            (c, Some(st)) => {
+                let (logits, hidden) = match pending.take() {
+                    Some(r) => r?,
+                    None => forward(&obs.policy_input, st, false, &mut policy_s)?,
+                };
                 let t0 = Instant::now();
-                let (logits, hidden) = p.step(&obs.policy_input, st, train)?;
                 let logp = logits.log_softmax(-1, Kind::Float);
                 let probs = logp.exp();
                 let rows =
@@ -111,7 +149,7 @@ pub fn play(
                     .push(-(&probs * &logp).sum_dim_intlist(1, false, Kind::Float));
                 st.hidden = hidden;
                 st.prev = chosen;
-                out.policy_s += t0.elapsed().as_secs_f64();
+                policy_s += t0.elapsed().as_secs_f64();
                 idx.into_iter().map(|i| Action::ALL[i]).collect()
             }
             _ => {
@@ -120,7 +158,21 @@ pub fn play(
                 ));
             }
         };
-        let step = env.step(&actions)?;
+        let last = t + 1 == t_max;
+        let step = {
+            let mut look = |o: &Tensor| -> Result<()> {
+                if let Some(st) = state.as_ref() {
+                    pending = Some(forward(o, st, true, &mut policy_s));
+                }
+                Ok(())
+            };
+            let look: Option<env::Lookahead<'_>> = if uses_policy && !last {
+                Some(&mut look)
+            } else {
+                None
+            };
+            env.step_then(&actions, look)?
+        };
         for (i, &a) in actions.iter().enumerate() {
             out.actions[i].push(a);
             out.rewards[i].push(step.reward[i]);
@@ -129,6 +181,7 @@ pub fn play(
         }
         obs = step.obs;
     }
+    out.policy_s = policy_s;
     Ok(out)
 }
 

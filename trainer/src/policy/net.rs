@@ -160,4 +160,35 @@ mod tests {
         );
         assert!(net.step(&bad, &st, false).is_err());
     }
+
+    #[test]
+    fn logits_do_not_depend_on_the_callers_thread_count() {
+        // `play` runs the policy single-threaded while the env's workers perceive
+        // (`VecEnv::step_then`), and with the process's count otherwise.
+        let cfg = PolicyConfig::load(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../manifests/policies/fixture.json"),
+        )
+        .unwrap();
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = PolicyNet::new(&vs, &cfg).unwrap();
+        let obs = Tensor::rand(
+            [8, 7, cfg.input.height, cfg.input.width],
+            (Kind::Float, Device::Cpu),
+        );
+        let st = net.init_state(8, Device::Cpu);
+        for train in [false, true] {
+            let before = tch::get_num_threads().max(2);
+            assert!(crate::device::ops_threads_here(before));
+            let (a, ha) = net.step(&obs, &st, train).unwrap();
+            assert!(crate::device::single_threaded_ops_here());
+            let (b, hb) = net.step(&obs, &st, train).unwrap();
+            crate::device::ops_threads_here(before);
+            assert!(
+                a.equal(&b) && ha.value().equal(&hb.value()),
+                "train {train}"
+            );
+        }
+    }
 }
