@@ -130,20 +130,27 @@ mod tests {
     use super::*;
     use tch::Device;
 
-    #[test]
-    fn logits_have_the_actions_shape_and_depend_on_the_previous_action() {
+    /// The fixture policy from `seed` and `batch` random observations at its input size.
+    fn fixture_net(seed: i64, batch: i64) -> (nn::VarStore, PolicyNet, Tensor) {
         let cfg = PolicyConfig::load(
             std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
                 .join("../manifests/policies/fixture.json"),
         )
         .unwrap();
-        tch::manual_seed(0);
+        tch::manual_seed(seed);
         let vs = nn::VarStore::new(Device::Cpu);
         let net = PolicyNet::new(&vs, &cfg).unwrap();
         let obs = Tensor::rand(
-            [3, 7, cfg.input.height, cfg.input.width],
+            [batch, 7, cfg.input.height, cfg.input.width],
             (Kind::Float, Device::Cpu),
         );
+        (vs, net, obs)
+    }
+
+    #[test]
+    fn logits_have_the_actions_shape_and_depend_on_the_previous_action() {
+        let (_vs, net, obs) = fixture_net(0, 3);
+        let cfg = net.config().clone();
         let st = net.init_state(3, Device::Cpu);
         let (logits, h) = net.step(&obs, &st, false).unwrap();
         assert_eq!(logits.size(), [3, ACTIONS]);
@@ -165,18 +172,7 @@ mod tests {
     fn logits_do_not_depend_on_the_callers_thread_count() {
         // `play` runs the policy single-threaded while the env's workers perceive
         // (`VecEnv::step_then`), and with the process's count otherwise.
-        let cfg = PolicyConfig::load(
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../manifests/policies/fixture.json"),
-        )
-        .unwrap();
-        tch::manual_seed(3);
-        let vs = nn::VarStore::new(Device::Cpu);
-        let net = PolicyNet::new(&vs, &cfg).unwrap();
-        let obs = Tensor::rand(
-            [8, 7, cfg.input.height, cfg.input.width],
-            (Kind::Float, Device::Cpu),
-        );
+        let (_vs, net, obs) = fixture_net(3, 8);
         let st = net.init_state(8, Device::Cpu);
         for train in [false, true] {
             let before = tch::get_num_threads().max(2);
