@@ -294,9 +294,9 @@ impl Loader {
         std::thread::scope(|scope| {
             // A rendezvous: at most one decoded batch waits for the second stage.
             let (dtx, drx) = sync_channel::<Result<Decoded>>(0);
+            // It inherits this thread's background priority (Linux threads inherit nice).
             scope.spawn(move || {
                 crate::device::single_threaded_ops_here();
-                background_priority_here();
                 for d in drx {
                     let batch = d.and_then(|d| self.finish(d));
                     let failed = batch.is_err();

@@ -242,6 +242,11 @@ struct Job<'a> {
     gt_mask: &'a Mask,
 }
 
+/// The policy's view: [I^b, I_0, I_t], with I_t the current frame at the policy's size.
+fn observation(bmask: &Tensor, first: &Tensor, current: &Tensor) -> Tensor {
+    Tensor::cat(&[bmask, first, current], 1)
+}
+
 /// A caller's work on a new observation's policy input, run while the workers perceive
 /// ([`VecEnv::step_then`]).
 pub type Lookahead<'a> = &'a mut dyn FnMut(&Tensor) -> Result<()>;
@@ -397,7 +402,8 @@ impl VecEnv {
     /// blocks' convolutions are too small to gain from intra-op threads, and their rendering
     /// and perception then overlap instead of waiting for each other. The perception's
     /// outputs do not depend on the split (checked bit for bit in `tests/policy.rs`).
-    /// Returns the policy's view of the new frames and the scores.
+    /// Returns the policy's view of the new frames (I_t), the observation [I^b, I_0, I_t]
+    /// and the scores.
     ///
     /// With `lookahead`, the main thread gathers the blocks' policy inputs as the workers send
     /// them, builds the new observation [I^b, I_0, I_t] and calls `lookahead` on it while the
@@ -407,7 +413,7 @@ impl VecEnv {
         &mut self,
         reset: bool,
         lookahead: Option<Lookahead<'_>>,
-    ) -> Result<(Tensor, Vec<Score>)> {
+    ) -> Result<(Tensor, Tensor, Vec<Score>)> {
         let ctx = StepContext {
             reset,
             camera: self.opts.profile.camera,
@@ -435,7 +441,9 @@ impl VecEnv {
             .map(|k| &jobs[k * n / n_workers..(k + 1) * n / n_workers])
             .collect();
         let mut lookahead = lookahead;
-        let mut looked: Result<bool> = Ok(false);
+        // (I_t, observation) built early for the lookahead, and the lookahead's result.
+        let mut early_obs: Option<(Tensor, Tensor)> = None;
+        let mut looked: Result<()> = Ok(());
         let results: Vec<Result<BlockOut>> = if n_workers == 1 {
             let _guard = tch::no_grad_guard();
             vec![self.workers[0].run(blocks[0], &ctx, None)]
@@ -470,8 +478,10 @@ impl VecEnv {
                     }
                     if let Some(parts) = parts.into_iter().collect::<Option<Vec<Tensor>>>() {
                         let current = Tensor::cat(&parts, 0);
-                        let first = if reset { &current } else { first };
-                        looked = f(&Tensor::cat(&[bmask, first, &current], 1)).map(|()| true);
+                        let obs =
+                            observation(bmask, if reset { &current } else { first }, &current);
+                        looked = f(&obs);
+                        early_obs = Some((current, obs));
                     }
                 }
                 handles
@@ -508,19 +518,21 @@ impl VecEnv {
                 e.gt_mask = m;
             }
         }
-        let current = Tensor::cat(&inputs, 0);
-        // Without worker threads (or when a worker failed before sending) the lookahead runs
-        // now, after the perception.
-        if !looked? && let Some(f) = lookahead {
-            let first = if reset { &current } else { &self.first };
-            f(&Tensor::cat(&[&self.bmask, first, &current], 1))?;
-        }
-        Ok((current, scores))
-    }
-
-    /// The policy's view: [I^b, I_0, I_t] with I_t the current frame at the policy's size.
-    fn observe(&self, current: &Tensor) -> Tensor {
-        Tensor::cat(&[&self.bmask, &self.first, current], 1)
+        looked?;
+        let (current, obs) = match early_obs {
+            Some(built) => built,
+            // Without worker threads the lookahead runs now, after the perception.
+            None => {
+                let current = Tensor::cat(&inputs, 0);
+                let first = if reset { &current } else { &self.first };
+                let obs = observation(&self.bmask, first, &current);
+                if let Some(f) = lookahead {
+                    f(&obs)?;
+                }
+                (current, obs)
+            }
+        };
+        Ok((current, obs, scores))
     }
 
     /// Starts one episode per instance at its spawn: renders I_0 (and the target's amodal
@@ -553,13 +565,13 @@ impl VecEnv {
         }
         self.episodes = episodes;
         self.bmask = self.box_masks(instances).to_device(self.opts.device);
-        let (current, scores) = self.run_workers(true, lookahead)?;
+        let (current, obs, scores) = self.run_workers(true, lookahead)?;
         self.first = current.shallow_clone();
         for (e, s) in self.episodes.iter_mut().zip(&scores) {
             e.last_reward = s.reward;
         }
         Ok(Observation {
-            policy_input: self.observe(&current),
+            policy_input: obs,
             scores,
         })
     }
@@ -627,7 +639,7 @@ impl VecEnv {
             e.steps += 1;
             collided.push(hit);
         }
-        let (current, scores) = self.run_workers(false, lookahead)?;
+        let (_, obs, scores) = self.run_workers(false, lookahead)?;
         let reward = self
             .episodes
             .iter_mut()
@@ -640,7 +652,7 @@ impl VecEnv {
             .collect();
         Ok(StepOutcome {
             obs: Observation {
-                policy_input: self.observe(&current),
+                policy_input: obs,
                 scores,
             },
             reward,

@@ -89,12 +89,13 @@ pub fn play(
             crate::Error::Shape("greedy or sampled actions need a policy network".into())
         })?;
         let t0 = Instant::now();
-        let threads = tch::get_num_threads();
-        if overlapped {
+        let restore = overlapped.then(|| {
+            let threads = tch::get_num_threads();
             crate::device::single_threaded_ops_here();
-        }
+            threads
+        });
         let r = p.step(obs, st, train);
-        if overlapped {
+        if let Some(threads) = restore {
             crate::device::ops_threads_here(threads);
         }
         *policy_s += t0.elapsed().as_secs_f64();
