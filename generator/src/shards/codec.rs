@@ -138,13 +138,16 @@ pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<(
             format!("buffer of {} bytes for a {w}x{h} RGB image", out.len()),
         ));
     }
-    let (fw, fh) = dimensions(bytes)?;
-    if (fw, fh) != (w, h) {
-        return Err(img_err(
-            "decode",
-            format!("frame is {fw}x{fh}, expected {w}x{h}"),
-        ));
-    }
+    let check = |(fw, fh): (u32, u32)| {
+        if (fw, fh) == (w, h) {
+            Ok(())
+        } else {
+            Err(img_err(
+                "decode",
+                format!("frame is {fw}x{fh}, expected {w}x{h}"),
+            ))
+        }
+    };
     #[cfg(feature = "turbojpeg")]
     if sniff(bytes) == Some(ImageFormat::Jpeg) {
         thread_local! {
@@ -159,6 +162,14 @@ pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<(
             let Some(dec) = d.as_mut() else {
                 return Err(img_err("decode", "no decompressor"));
             };
+            // libjpeg-turbo's own header read: the image crate's parses every Huffman table,
+            // ~1 % of the loader's CPU at paper size.
+            let header = dec.read_header(bytes).map_err(|e| img_err("decode", e))?;
+            let dims = (u32::try_from(header.width), u32::try_from(header.height));
+            let (Ok(fw), Ok(fh)) = dims else {
+                return Err(img_err("decode", "frame size overflows u32"));
+            };
+            check((fw, fh))?;
             let image = turbojpeg::Image {
                 pixels: out,
                 width: w as usize,
@@ -170,6 +181,7 @@ pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<(
                 .map_err(|e| img_err("decode", e))
         });
     }
+    check(dimensions(bytes)?)?;
     let (_, _, rgb) = decode_rgb(bytes)?;
     out.copy_from_slice(&rgb);
     Ok(())
@@ -239,6 +251,40 @@ mod tests {
         let px = test_pattern(w, h, 1);
         let p = encode_png(&px, w, h).unwrap();
         assert_eq!(decode_rgb(&p).unwrap(), (w, h, px));
+    }
+
+    #[test]
+    fn decoding_into_a_buffer_matches_decode_and_checks_the_size() {
+        let (w, h) = (48, 40);
+        let px = test_pattern(w, h, 5);
+        for bytes in [
+            encode_jpeg(&px, w, h, 90).unwrap(),
+            encode_png(&px, w, h).unwrap(),
+        ] {
+            let mut out = vec![0u8; (w * h * 3) as usize];
+            decode_rgb_into(&bytes, w, h, &mut out).unwrap();
+            // libjpeg-turbo and zune-jpeg may round a few pixels differently; PNG is exact.
+            let (_, _, back) = decode_rgb(&bytes).unwrap();
+            let mad = back
+                .iter()
+                .zip(&out)
+                .map(|(a, b)| a.abs_diff(*b) as f64)
+                .sum::<f64>()
+                / out.len() as f64;
+            assert!(mad < 0.5, "mean abs difference {mad}");
+            if sniff(&bytes) == Some(ImageFormat::Png) {
+                assert_eq!(back, out);
+            }
+            let mut other = vec![0u8; (h * w * 3) as usize];
+            let err = decode_rgb_into(&bytes, h, w, &mut other).unwrap_err();
+            assert!(
+                err.to_string().contains("frame is 48x40, expected 40x48"),
+                "{err}"
+            );
+            assert!(decode_rgb_into(&bytes, w, h, &mut out[1..]).is_err());
+        }
+        let mut out = vec![0u8; 12];
+        assert!(decode_rgb_into(&[0xFF, 0xD8, 0xFF, 0, 1, 2], 2, 2, &mut out).is_err());
     }
 
     #[test]

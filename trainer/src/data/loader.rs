@@ -8,9 +8,9 @@
 //! function of the seed and the epoch, so a resumed run sees the batches it would have seen.
 use super::frames::{FrameBuffer, FramePool};
 use super::{EpisodeIndex, Paths};
+use crate::data::mask_targets::MaskTargets;
 use crate::model::Targets;
 use crate::model::config::{InputConfig, ModelConfig};
-use crate::model::heads::crop_mask_targets;
 use crate::{Error, Result};
 use evr_generator::bbox::PixelBox;
 use evr_generator::mask::Mask;
@@ -297,8 +297,9 @@ impl Loader {
             // It inherits this thread's background priority (Linux threads inherit nice).
             scope.spawn(move || {
                 crate::device::single_threaded_ops_here();
+                let mut targets = MaskTargets::new(idx.canvas, self.cfg.mask_size);
                 for d in drx {
-                    let batch = d.and_then(|d| self.finish(d));
+                    let batch = d.and_then(|d| self.finish(d, &mut targets));
                     let failed = batch.is_err();
                     if tx.send(batch).is_err() || failed {
                         return;
@@ -456,7 +457,7 @@ impl Loader {
     }
 
     /// Stacks a decoded batch's boxes, mask targets and metadata.
-    fn finish(&self, d: Decoded) -> Result<Batch> {
+    fn finish(&self, d: Decoded, targets: &mut MaskTargets) -> Result<Batch> {
         let Decoded {
             records,
             frames,
@@ -483,13 +484,7 @@ impl Loader {
         let b0 = boxes(&|r| r.visible_box[0], true);
         let amodal_input = boxes(&|r| r.amodal_box[0], true);
         let amodal_image = boxes(&|r| r.amodal_box[0], false);
-        let (hc, wc) = (c.canvas_height() as i64, c.canvas_width() as i64);
-        let mut canvas_px = Vec::with_capacity((b * hc * wc) as usize);
-        for d in &decoded {
-            canvas_px.extend_from_slice(&d.data);
-        }
-        let masks = Tensor::from_slice(&canvas_px).view([b, hc, wc]);
-        let mask = crop_mask_targets(&masks, &amodal_image, &c, self.cfg.mask_size)?;
+        let mask = targets.crop(&decoded, &amodal_image)?;
         let class: Vec<i64> = records
             .iter()
             .map(|(i, _)| {

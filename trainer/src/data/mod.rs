@@ -5,6 +5,7 @@
 pub mod frames;
 pub mod index;
 pub mod loader;
+pub mod mask_targets;
 
 pub use index::read_instances;
 pub use index::{EpisodeIndex, EpisodeRef, InstanceInfo};

@@ -173,7 +173,7 @@ pub fn select_class(t: &Tensor, class: &Tensor) -> Tensor {
     t.index(&[Some(rows), Some(class.to_kind(Kind::Int64))])
 }
 
-fn check_boxes(what: &str, boxes: &Tensor, k: i64) -> Result<()> {
+pub(crate) fn check_boxes(what: &str, boxes: &Tensor, k: i64) -> Result<()> {
     if boxes.size() != [k, 4] {
         return Err(Error::Shape(format!(
             "{what}: boxes {:?}, want [{k}, 4]",
@@ -237,15 +237,32 @@ pub fn crop_mask_targets(
         )));
     }
     check_boxes("crop_mask_targets", boxes, s[0])?;
-    let roi = RoiAlign {
+    let m = crop_mask_targets_roi(size).apply(
+        &masks.to_kind(Kind::Float).unsqueeze(1),
+        &boxes_on_canvas(boxes, canvas),
+        None,
+    )?;
+    Ok(binarise_targets(&m))
+}
+
+/// The RoIAlign of [`crop_mask_targets`]: aligned, adaptive sampling, canvas pixels.
+pub(crate) fn crop_mask_targets_roi(size: i64) -> RoiAlign {
+    RoiAlign {
         output_size: size,
         spatial_scale: 1.0,
         sampling_ratio: 0,
         aligned: true,
-    };
-    let on_canvas = boxes.to_kind(Kind::Float) + canvas.border as f64;
-    let m = roi.apply(&masks.to_kind(Kind::Float).unsqueeze(1), &on_canvas, None)?;
-    Ok(m.squeeze_dim(1).ge(0.5).to_kind(Kind::Float))
+    }
+}
+
+/// Image-coordinate boxes [K,4] as float canvas coordinates.
+pub(crate) fn boxes_on_canvas(boxes: &Tensor, canvas: &Canvas) -> Tensor {
+    boxes.to_kind(Kind::Float) + canvas.border as f64
+}
+
+/// Pooled masks [K,1,M,M] → targets [K,M,M] in {0,1} (≥ 0.5).
+pub(crate) fn binarise_targets(pooled: &Tensor) -> Tensor {
+    pooled.squeeze_dim(1).ge(0.5).to_kind(Kind::Float)
 }
 
 #[cfg(test)]

@@ -49,6 +49,18 @@ fn axis_samples(p: &RoiAlign, lo: f64, hi: f64) -> (Vec<f64>, i64) {
     (centres, n)
 }
 
+/// Sample centres `p` (pixels) on an axis of `size` pixels as grid_sampler coordinates, and
+/// whether each is on the map (torchvision zeroes samples beyond one pixel outside).
+fn normalised(p: &[f64], size: i64) -> (Vec<f32>, Vec<bool>) {
+    let s = size as f64;
+    let g = p
+        .iter()
+        .map(|&x| ((2.0 * x + 1.0) / s - 1.0) as f32)
+        .collect();
+    let inside = p.iter().map(|x| (-1.0..=s).contains(x)).collect();
+    (g, inside)
+}
+
 impl RoiAlign {
     /// Pools `boxes` [K,4] (x0, y0, x1, y1 in input pixels) from `input` [N,C,H,W]; box k reads
     /// image `batch_index[k]` (or image k when `None`). Returns [K,C,out,out].
@@ -97,6 +109,7 @@ impl RoiAlign {
         struct Group {
             members: Vec<usize>,
             grid: Vec<f32>,
+            // 1 for a sample on the map, 0 off it; empty while every sample is on it.
             mask: Vec<f32>,
         }
         let mut groups: BTreeMap<(i64, i64), Group> = BTreeMap::new();
@@ -115,13 +128,21 @@ impl RoiAlign {
                 mask: Vec::new(),
             });
             g.members.push(b);
-            for &y in &ys {
-                for &x in &xs {
-                    // Unnormalise of align_corners=false: pixel = ((g + 1)·W − 1) / 2.
-                    g.grid.push(((2.0 * x + 1.0) / w as f64 - 1.0) as f32);
-                    g.grid.push(((2.0 * y + 1.0) / h as f64 - 1.0) as f32);
-                    let inside = (-1.0..=w as f64).contains(&x) && (-1.0..=h as f64).contains(&y);
-                    g.mask.push(if inside { 1.0 } else { 0.0 });
+            // Unnormalise of align_corners=false: pixel = ((g + 1)·W − 1) / 2.
+            let (gx, inside_x) = normalised(&xs, w);
+            let (gy, inside_y) = normalised(&ys, h);
+            let before = g.grid.len() / 2;
+            g.grid.reserve(2 * gx.len() * gy.len());
+            for &y in &gy {
+                for &x in &gx {
+                    g.grid.extend_from_slice(&[x, y]);
+                }
+            }
+            if inside_x.contains(&false) || inside_y.contains(&false) || !g.mask.is_empty() {
+                g.mask.resize(before, 1.0);
+                for &iy in &inside_y {
+                    g.mask
+                        .extend(inside_x.iter().map(|&ix| if ix && iy { 1.0 } else { 0.0 }));
                 }
             }
         }
@@ -135,14 +156,23 @@ impl RoiAlign {
                 .reshape([m, ho, wo, 2])
                 .to_kind(opts.0)
                 .to_device(opts.1);
-            let mask = Tensor::from_slice(&g.mask)
-                .reshape([m, 1, ho, wo])
-                .to_kind(opts.0)
-                .to_device(opts.1);
             let idx: Vec<i64> = g.members.iter().map(|&b| index[b]).collect();
-            let maps = input.index_select(0, &Tensor::from_slice(&idx).to_device(opts.1));
+            // Every image in order needs no copy (a copy of a whole canvas per crop, else).
+            let maps = if idx.iter().copied().eq(0..n) {
+                input.shallow_clone()
+            } else {
+                input.index_select(0, &Tensor::from_slice(&idx).to_device(opts.1))
+            };
             // interpolation 0 = bilinear, padding 1 = border, align_corners = false.
-            let samples = maps.f_grid_sampler_2d(&grid, 0, 1, false)? * mask;
+            let mut samples = maps.f_grid_sampler_2d(&grid, 0, 1, false)?;
+            // Multiplying by a mask of ones changes no bit, so it is skipped.
+            if !g.mask.is_empty() {
+                let mask = Tensor::from_slice(&g.mask)
+                    .reshape([m, 1, ho, wo])
+                    .to_kind(opts.0)
+                    .to_device(opts.1);
+                samples = samples * mask;
+            }
             // One sample per bin (small maps, e.g. every box of the ci model) needs no pooling:
             // the 1x1 average is the sample itself, bit for bit.
             pieces.push(if (nh, nw) == (1, 1) {
