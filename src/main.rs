@@ -58,6 +58,10 @@ fn main() {
     ensure_runtime_dir();
     let cli = Cli::parse();
     init_logging(&cli.log);
+    if !evr_trainer::device::keep_freed_memory() {
+        // Only slower: big tensors then come on fresh pages that the kernel zeroes.
+        tracing::warn!("glibc did not take the allocator settings (mallopt)");
+    }
     let manifests = cli
         .manifests
         .clone()

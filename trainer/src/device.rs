@@ -1,4 +1,5 @@
-//! Compute device selection: CUDA when libtorch has it, else the CPU.
+//! Compute device selection (CUDA when libtorch has it, else the CPU) and the process's and
+//! threads' CPU settings: libtorch's per-thread OpenMP counts, glibc's allocator.
 use tch::Device;
 
 /// The device to train on: `cuda:0` when libtorch was built with CUDA and a GPU is visible.
@@ -49,6 +50,30 @@ pub fn ops_threads_here(n: i32) -> bool {
     false
 }
 
+/// Largest allocation glibc serves from its heaps rather than a fresh mapping (its maximum).
+const MMAP_THRESHOLD: i32 = 32 << 20;
+/// Free memory glibc keeps at the top of a heap before handing it back to the kernel.
+const TRIM_THRESHOLD: i32 = 256 << 20;
+
+/// Makes glibc's allocator keep freed memory for the next step instead of handing it back to
+/// the kernel. libtorch's activations and libjpeg-turbo's buffers are allocated and freed
+/// again at every step, and with glibc's defaults many of them land on fresh pages that the
+/// kernel faults in and zeroes each time: 10 % of `evr bench env`'s CPU went to the kernel.
+/// Process-wide; the `evr` binary calls it once at start. False only if glibc refused a
+/// setting (other C libraries have nothing to set).
+pub fn keep_freed_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallopt only sets allocator parameters; it is safe to call at any time.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
+                && libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD) == 1
+        }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -64,6 +89,11 @@ mod tests {
         // Interior pixels sum 3×3×3 ones.
         assert_eq!(y.double_value(&[0, 0, 4, 4]), 27.0);
         assert!(describe().contains("libtorch"));
+    }
+
+    #[test]
+    fn glibc_takes_the_allocator_settings() {
+        assert!(keep_freed_memory());
     }
 
     #[test]
