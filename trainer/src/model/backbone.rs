@@ -6,6 +6,7 @@
 //! (torchvision, "ResNet v1.5"), not on the 1×1 (maskrcnn-benchmark STRIDE_IN_1X1), because the
 //! weights we can load are torchvision's.
 use super::config::{ModelConfig, NormKind};
+use super::pool::relu_pooled;
 use crate::{Error, Result};
 use std::collections::HashMap;
 use std::path::Path;
@@ -260,9 +261,9 @@ impl ResNetC4 {
         let stem = self
             .bn1
             .forward(&x.apply(&self.conv1), train && self.freeze_at < 1);
-        let mut y = stem
-            .relu()
-            .max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false);
+        let mut y = relu_pooled(&stem, |t| {
+            t.max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false)
+        });
         for (i, l) in self.layers.iter().enumerate() {
             y = l.forward(&y, train && self.freeze_at < i as u32 + 2);
         }

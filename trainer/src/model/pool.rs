@@ -6,7 +6,7 @@
 //! so the values and the gradients are the same bits either way (tested below); only the time
 //! changes. (The backbone's stem pool already gets channels-last maps from the loader's
 //! permuted frames, and at the paper's 64 channels the detour gains nothing, so it pools
-//! directly.)
+//! directly.) At inference both apply their ReLU to the pooled map ([`relu_pooled`]), exactly.
 use tch::{Device, Tensor};
 
 /// `max_pool2d` of an [N,C,H,W] map (kernel, stride, padding, no dilation, floor) in the
@@ -28,6 +28,20 @@ pub fn max_pool2d(x: &Tensor, kernel: i64, stride: i64, padding: i64) -> Tensor 
         return pool(x);
     }
     pool(&x.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])).contiguous()
+}
+
+/// `pool(relu(x))` for a max-pool `pool`, computed as `relu(pool(x))` when no gradient flows
+/// through `x` (inference: the environment, rollouts, predictions), with the ReLU on a quarter
+/// of the values. ReLU is monotonic, so a window's maximum commutes with it: the same bits.
+/// With gradients it keeps the order as written: the gradients would be the same values, but
+/// they would reach the layer before in another memory layout, and BatchNorm's backward sums
+/// them in another order (the stage-2 replay differed in the 9th digit of the gradient norm).
+pub fn relu_pooled(x: &Tensor, pool: impl Fn(&Tensor) -> Tensor) -> Tensor {
+    if x.requires_grad() {
+        pool(&x.relu())
+    } else {
+        pool(x).relu()
+    }
 }
 
 #[cfg(test)]
@@ -61,6 +75,35 @@ mod tests {
                     max_pool2d(&cl, k, s, p),
                 );
                 assert!(pc.equal(&pd) && pc.stride() == pd.stride());
+            }
+        }
+    }
+
+    #[test]
+    fn relu_after_pooling_changes_no_bit() {
+        tch::manual_seed(2);
+        // Whole-number values from −2 to 2: ties, exact zeros and all-negative windows.
+        let ties = (Tensor::rand([2, 4, 10, 12], (Kind::Float, Device::Cpu)) * 5.0 - 2.5).round();
+        let noisy = Tensor::randn([2, 4, 10, 12], (Kind::Float, Device::Cpu));
+        let cl = noisy
+            .permute([0, 2, 3, 1])
+            .contiguous()
+            .permute([0, 3, 1, 2]);
+        for x in [ties, noisy, cl] {
+            for (k, s, p) in [(2, 2, 0), (3, 2, 1)] {
+                let pool = |t: &Tensor| max_pool2d(t, k, s, p);
+                let want = pool(&x.relu());
+                let got = tch::no_grad(|| relu_pooled(&x, pool));
+                assert!(want.equal(&got), "kernel {k}");
+                assert_eq!(want.stride(), got.stride());
+                // With gradients, as written.
+                let a = x.copy().set_requires_grad(true);
+                let b = x.copy().set_requires_grad(true);
+                let (pa, pb) = (pool(&a.relu()), relu_pooled(&b, pool));
+                assert!(pa.equal(&pb));
+                (&pa * 2.0).sum(Kind::Float).backward();
+                (&pb * 2.0).sum(Kind::Float).backward();
+                assert!(a.grad().equal(&b.grad()) && a.grad().stride() == b.grad().stride());
             }
         }
     }

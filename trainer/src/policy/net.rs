@@ -2,7 +2,7 @@
 //! max-pool} blocks → features, concatenated with an embedding of a_{t−1} → one-layer GRU →
 //! linear → logits over the six actions. Variables live under `policy.*`.
 use super::config::PolicyConfig;
-use crate::model::pool::max_pool2d;
+use crate::model::pool::{max_pool2d, relu_pooled};
 use crate::{Error, Result};
 use evr_generator::actions::Action;
 use tch::nn::{Module, ModuleT, RNN};
@@ -113,10 +113,11 @@ impl PolicyNet {
         // differently, and the ci config's REINFORCE run is sensitive to that (it collapsed
         // onto another action, docs/training.md), for no measurable gain in `evr bench env`
         // since the environment stopped re-creating oneDNN's primitives. Only the pooling goes
-        // through channels-last, which is exact.
+        // through channels-last, which is exact (and at inference the ReLU follows it).
         let mut x = obs.shallow_clone();
         for (conv, bn) in &self.blocks {
-            x = max_pool2d(&bn.forward_t(&conv.forward(&x), train).relu(), 2, 2, 0);
+            let y = bn.forward_t(&conv.forward(&x), train);
+            x = relu_pooled(&y, |t| max_pool2d(t, 2, 2, 0));
         }
         let x = Tensor::cat(&[x.flatten(1, -1), self.embed.forward(&state.prev)], 1);
         let hidden = self.gru.step(&x, &state.hidden);
