@@ -198,26 +198,69 @@ pub fn paste_masks(probs: &Tensor, boxes: &Tensor, canvas: &Canvas) -> Result<Te
     check_boxes("paste_masks", boxes, k)?;
     let dev = probs.device();
     let (hc, wc) = (canvas.canvas_height() as i64, canvas.canvas_width() as i64);
-    let b = boxes.to_kind(Kind::Float) + canvas.border as f64;
-    let x0 = b.narrow(1, 0, 1);
-    let y0 = b.narrow(1, 1, 1);
-    let bw = (b.narrow(1, 2, 1) - &x0).clamp_min(MIN_SIDE);
-    let bh = (b.narrow(1, 3, 1) - &y0).clamp_min(MIN_SIDE);
-    let u = Tensor::arange(wc, (Kind::Float, dev)).view([1, wc]) + 0.5;
-    let v = Tensor::arange(hc, (Kind::Float, dev)).view([1, hc]) + 0.5;
-    let gx = ((u - x0) / bw * 2.0 - 1.0)
-        .view([k, 1, wc])
-        .expand([k, hc, wc], false);
-    let gy = ((v - y0) / bh * 2.0 - 1.0)
-        .view([k, hc, 1])
-        .expand([k, hc, wc], false);
-    let grid = Tensor::stack(&[gx, gy], -1);
-    // interpolation 0 = bilinear, padding 0 = zeros, align_corners = false.
-    let out = probs
-        .to_kind(Kind::Float)
-        .unsqueeze(1)
-        .f_grid_sampler_2d(&grid, 0, 0, false)?;
-    Ok(out.squeeze_dim(1))
+    let b = boxes_on_canvas(boxes, canvas);
+    let host = Vec::<f64>::try_from(
+        b.to_kind(Kind::Double)
+            .to_device(tch::Device::Cpu)
+            .reshape([-1]),
+    )?;
+    let probs = probs.to_kind(Kind::Float);
+    // Only the pixels near a box can be non-zero (a sample more than one mask cell outside
+    // reads only the zero padding), so each box samples its own window of the canvas and the
+    // rest stays exactly 0; each pixel's grid coordinate is computed by the same operations as
+    // over the whole canvas, so the window's values are the same bits.
+    let out = Tensor::zeros([k, hc, wc], (Kind::Float, dev));
+    for i in 0..k {
+        let r = &host[4 * i as usize..4 * i as usize + 4];
+        // A box that is not finite makes every grid coordinate NaN: the whole canvas.
+        let finite = r.iter().all(|v| v.is_finite());
+        let (xa, xb) = paste_window(r[0], r[2], s[2], wc, finite);
+        let (ya, yb) = paste_window(r[1], r[3], s[1], hc, finite);
+        if xb <= xa || yb <= ya {
+            continue;
+        }
+        let bi = b.narrow(0, i, 1);
+        let x0 = bi.narrow(1, 0, 1);
+        let y0 = bi.narrow(1, 1, 1);
+        let bw = (bi.narrow(1, 2, 1) - &x0).clamp_min(MIN_SIDE);
+        let bh = (bi.narrow(1, 3, 1) - &y0).clamp_min(MIN_SIDE);
+        let (nw, nh) = (xb - xa, yb - ya);
+        let u = Tensor::arange_start(xa, xb, (Kind::Float, dev)).view([1, nw]) + 0.5;
+        let v = Tensor::arange_start(ya, yb, (Kind::Float, dev)).view([1, nh]) + 0.5;
+        let gx = ((u - x0) / bw * 2.0 - 1.0)
+            .view([1, 1, nw])
+            .expand([1, nh, nw], false);
+        let gy = ((v - y0) / bh * 2.0 - 1.0)
+            .view([1, nh, 1])
+            .expand([1, nh, nw], false);
+        let grid = Tensor::stack(&[gx, gy], -1);
+        // interpolation 0 = bilinear, padding 0 = zeros, align_corners = false.
+        let window = probs
+            .narrow(0, i, 1)
+            .unsqueeze(1)
+            .f_grid_sampler_2d(&grid, 0, 0, false)?;
+        out.narrow(0, i, 1)
+            .narrow(1, ya, nh)
+            .narrow(2, xa, nw)
+            .copy_(&window.squeeze_dim(1));
+    }
+    Ok(out)
+}
+
+/// The canvas pixels `[a, b)` along one axis (`len` pixels) that a box side `[lo, hi]` (canvas
+/// coordinates) pasted from `cells` mask cells can make non-zero: the box widened by a cell
+/// (bilinear reach is half a cell) and 2 pixels for rounding; the whole axis unless `finite`.
+fn paste_window(lo: f64, hi: f64, cells: i64, len: i64, finite: bool) -> (i64, i64) {
+    if !finite {
+        return (0, len);
+    }
+    let side = (hi - lo).max(MIN_SIDE);
+    let cell = side / cells.max(1) as f64;
+    let clamp = |v: f64| v.clamp(0.0, len as f64) as i64;
+    (
+        clamp((lo - cell).floor() - 2.0),
+        clamp((lo + side + cell).ceil() + 2.0),
+    )
 }
 
 /// Mask targets [K,M,M] in {0,1}: canvas masks `masks` [K, H+2b, W+2b] cropped to `boxes` [K,4]
@@ -349,6 +392,71 @@ mod tests {
             "head.bbox_pred.bias",
         ] {
             assert!(vs.variables().contains_key(n), "{n}");
+        }
+    }
+
+    /// The paste over the whole canvas at once (the implementation before the windows).
+    fn paste_whole_canvas(probs: &Tensor, boxes: &Tensor, canvas: &Canvas) -> Tensor {
+        let k = probs.size()[0];
+        let (hc, wc) = (canvas.canvas_height() as i64, canvas.canvas_width() as i64);
+        let b = boxes.to_kind(Kind::Float) + canvas.border as f64;
+        let x0 = b.narrow(1, 0, 1);
+        let y0 = b.narrow(1, 1, 1);
+        let bw = (b.narrow(1, 2, 1) - &x0).clamp_min(MIN_SIDE);
+        let bh = (b.narrow(1, 3, 1) - &y0).clamp_min(MIN_SIDE);
+        let u = Tensor::arange(wc, (Kind::Float, probs.device())).view([1, wc]) + 0.5;
+        let v = Tensor::arange(hc, (Kind::Float, probs.device())).view([1, hc]) + 0.5;
+        let gx = ((u - x0) / bw * 2.0 - 1.0)
+            .view([k, 1, wc])
+            .expand([k, hc, wc], false);
+        let gy = ((v - y0) / bh * 2.0 - 1.0)
+            .view([k, hc, 1])
+            .expand([k, hc, wc], false);
+        let grid = Tensor::stack(&[gx, gy], -1);
+        probs
+            .to_kind(Kind::Float)
+            .unsqueeze(1)
+            .grid_sampler_2d(&grid, 0, 0, false)
+            .squeeze_dim(1)
+    }
+
+    #[test]
+    fn pasting_box_windows_gives_the_whole_canvas_bits() {
+        let canvas = Canvas {
+            width: 80,
+            height: 60,
+            border: 14,
+        };
+        tch::manual_seed(3);
+        // Image coordinates: inside, across the border, past the canvas, tiny, inverted,
+        // fractional, wholly outside, and not finite.
+        let boxes: [[f32; 4]; 9] = [
+            [10.0, 8.0, 50.0, 40.0],
+            [-14.0, -14.0, 94.0, 74.0],
+            [-40.0, 20.5, 12.25, 90.0],
+            [33.3, 21.7, 33.9, 22.1],
+            [60.0, 50.0, 20.0, 10.0],
+            [0.1, 59.9, 79.9, 60.2],
+            [200.0, 200.0, 260.0, 240.0],
+            [5.0, 5.0, 5.0, 5.0],
+            [f32::NAN, 3.0, 30.0, 40.0],
+        ];
+        let flat: Vec<f32> = boxes.iter().flatten().copied().collect();
+        let bt = Tensor::from_slice(&flat).view([9, 4]);
+        for m in [14, 28, 5] {
+            let probs = Tensor::rand([9, m, m], (Kind::Float, tch::Device::Cpu));
+            let want = paste_whole_canvas(&probs, &bt, &canvas);
+            let got = paste_masks(&probs, &bt, &canvas).unwrap();
+            assert_eq!(got.size(), want.size());
+            // Bit for bit, NaNs included (`equal` would call NaN unequal to itself).
+            let (a, b) = (
+                Vec::<f32>::try_from(got.reshape([-1])).unwrap(),
+                Vec::<f32>::try_from(want.reshape([-1])).unwrap(),
+            );
+            let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+
+            assert!(same, "mask size {m}");
+            assert!(want.narrow(0, 0, 1).sum(Kind::Float).double_value(&[]) > 0.0);
         }
     }
 
