@@ -164,15 +164,17 @@ impl RoiAlign {
                 input.index_select(0, &Tensor::from_slice(&idx).to_device(opts.1))
             };
             // interpolation 0 = bilinear, padding 1 = border, align_corners = false.
-            let mut samples = maps.f_grid_sampler_2d(&grid, 0, 1, false)?;
+            let sampled = maps.f_grid_sampler_2d(&grid, 0, 1, false)?;
             // Multiplying by a mask of ones changes no bit, so it is skipped.
-            if !g.mask.is_empty() {
+            let samples = if g.mask.is_empty() {
+                sampled
+            } else {
                 let mask = Tensor::from_slice(&g.mask)
                     .reshape([m, 1, ho, wo])
                     .to_kind(opts.0)
                     .to_device(opts.1);
-                samples = samples * mask;
-            }
+                sampled * mask
+            };
             // One sample per bin (small maps, e.g. every box of the ci model) needs no pooling:
             // the 1x1 average is the sample itself, bit for bit.
             pieces.push(if (nh, nw) == (1, 1) {
