@@ -242,8 +242,10 @@ struct Job<'a> {
     gt_mask: &'a Mask,
 }
 
-/// The policy's view: [I^b, I_0, I_t], with I_t the current frame at the policy's size.
-fn observation(bmask: &Tensor, first: &Tensor, current: &Tensor) -> Tensor {
+/// The policy's view: [I^b, I_0, I_t], with I_t the current frame at the policy's size; at a
+/// reset the current frame is I_0 itself.
+fn observation(bmask: &Tensor, first: &Tensor, current: &Tensor, reset: bool) -> Tensor {
+    let first = if reset { current } else { first };
     Tensor::cat(&[bmask, first, current], 1)
 }
 
@@ -478,8 +480,7 @@ impl VecEnv {
                     }
                     if let Some(parts) = parts.into_iter().collect::<Option<Vec<Tensor>>>() {
                         let current = Tensor::cat(&parts, 0);
-                        let obs =
-                            observation(bmask, if reset { &current } else { first }, &current);
+                        let obs = observation(bmask, first, &current, reset);
                         looked = f(&obs);
                         early_obs = Some((current, obs));
                     }
@@ -524,8 +525,7 @@ impl VecEnv {
             // Without worker threads the lookahead runs now, after the perception.
             None => {
                 let current = Tensor::cat(&inputs, 0);
-                let first = if reset { &current } else { &self.first };
-                let obs = observation(&self.bmask, first, &current);
+                let obs = observation(&self.bmask, &self.first, &current, reset);
                 if let Some(f) = lookahead {
                     f(&obs)?;
                 }
