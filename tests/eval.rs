@@ -333,7 +333,7 @@ fn eval_recomputes_table1_from_saved_predictions() {
         String::from_utf8_lossy(&o.stdout).trim(),
         format!(
             "{rows_expected} row,instance_id,category,difficulty,path_kind,path_index,step,\
-             class_hit,box_iou,mask_iou,occ_iou 0"
+             class_hit,box_iou,mask_iou,occ_iou,occ_coverage 0"
         )
     );
 

@@ -182,6 +182,10 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
     );
     assert!(out.join("curves.png").is_file());
     assert!(out.join("checkpoints/best.safetensors").is_file());
+    // The assertions below are about the overfit weights: the last checkpoint. The best one is
+    // chosen on 4 validation instances, and which epoch wins there depends on the CPU's
+    // rounding (an AVX2-only CPU picked an early, unfit epoch).
+    let last = out.join("checkpoints/last.safetensors");
 
     // Stage 3 starts from the stage-1 weights: its first loss is near where stage 1 ended.
     let ft = tmp("overfit-stage3");
@@ -190,7 +194,7 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
         "--stage",
         "3",
         "--from",
-        s(&out),
+        s(&last),
         "--paths",
         "shortest",
         "--data",
@@ -200,7 +204,7 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
         "--out",
         s(&ft),
         "--threads",
-        "2",
+        threads(),
         "--seed",
         "3",
         "--train-instances",
@@ -229,7 +233,7 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
     let line = last_json(&ok(&[
         "predict",
         "--model",
-        s(&out),
+        s(&last),
         "--data",
         s(fixture()),
         "--split",

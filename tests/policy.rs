@@ -193,7 +193,7 @@ fn stage2_args<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
         "--out",
         s(out),
         "--threads",
-        "2",
+        threads(),
         "--workers",
         "2",
         "--seed",
@@ -317,7 +317,7 @@ fn rollouts_verify_load_restart_and_feed_stage_three() {
         "--out",
         s(&s3),
         "--threads",
-        "2",
+        threads(),
     ]));
     assert_eq!(line["finished"], true);
     assert_eq!(line["val_episodes"], 8);

@@ -1,7 +1,13 @@
 //! The paper's per-prediction metrics (SPEC §8) on one frame: classification hit, amodal box
-//! IoU, amodal mask IoU and the IoU inside the occluded region. The IoUs themselves are the
-//! generator's ([`PixelBox::iou`], [`Mask::iou`], [`Mask::iou_within`]); this module only says
-//! which masks meet which.
+//! IoU, amodal mask IoU and the IoU of the invisible parts. The pixel counts themselves are the
+//! generator's ([`PixelBox::iou`], [`Mask::iou`], [`Mask::invisible_parts`]); this module only
+//! says which masks meet which.
+//!
+//! AMask-Occ-IoU is the IoU of the predicted and the true *invisible* parts, P ∖ V and G ∖ V
+//! (V the GT visible mask on the canvas), as amodal-segmentation work scores the invisible
+//! region. The formula |P∩G∩O| / |(P∪G)∩O| with O = G ∖ V, an earlier reading, reduces to
+//! |P∩O| / |O| (coverage: a full-canvas prediction scores 1); it is kept as `occ_coverage`,
+//! never under Occ-IoU's name.
 use evr_generator::bbox::PixelBox;
 use evr_generator::categories::Category;
 use evr_generator::mask::Mask;
@@ -44,16 +50,22 @@ pub struct Scores {
     pub mask_iou: f32,
     /// AMask-Occ-IoU; None when the target has no occluded (or out-of-image) pixels.
     pub occ_iou: Option<f32>,
+    /// |P ∩ O| / |O|, the share of the occluded pixels the prediction covers (not a metric of
+    /// Table 1: over-prediction maximises it); None with Occ-IoU.
+    pub occ_coverage: Option<f32>,
 }
 
 /// Scores `p` against `t`.
 pub fn score(p: &Prediction, t: &Truth) -> Scores {
-    let occluded = t.amodal_mask.occluded_region(&t.visible_mask, t.border);
+    let invisible = p
+        .amodal_mask
+        .invisible_parts(&t.amodal_mask, &t.visible_mask, t.border);
     Scores {
         class_hit: f32::from(u8::from(p.category == t.category)),
         box_iou: p.amodal_box.iou(&t.amodal_box),
         mask_iou: p.amodal_mask.iou(&t.amodal_mask),
-        occ_iou: p.amodal_mask.iou_within(&t.amodal_mask, &occluded),
+        occ_iou: invisible.iou(),
+        occ_coverage: invisible.coverage(),
     }
 }
 
@@ -93,12 +105,55 @@ mod tests {
         assert!((s.box_iou - 4.0 / 8.0).abs() < 1e-6);
         // P∩G = {(1,1), (2,1)} = 2; P∪G = 5.
         assert!((s.mask_iou - 2.0 / 5.0).abs() < 1e-6);
-        // P∩G∩O = {(2,1)} = 1; (P∪G)∩O = 3.
-        assert!((s.occ_iou.unwrap() - 1.0 / 3.0).abs() < 1e-6);
+        // Outside V = {(1,1)}: P_occ = {(2,1), (0,0)}, O = {(2,1), (3,1), (3,2)}; ∩ 1, ∪ 4.
+        assert!((s.occ_iou.unwrap() - 1.0 / 4.0).abs() < 1e-6);
+        // The earlier formula, |P∩G∩O| / |(P∪G)∩O| = 1/3, is the coverage |P∩O| / |O|.
+        assert!((s.occ_coverage.unwrap() - 1.0 / 3.0).abs() < 1e-6);
         let wrong = Prediction {
             category: Category::Sofa,
             ..p
         };
         assert_eq!(score(&wrong, &t).class_hit, 0.0);
+    }
+
+    /// SPEC §8's cases: a full canvas scores |O| / |canvas ∖ V| (the earlier formula gave it 1),
+    /// a prediction equal to G scores 1, one equal to V scores 0.
+    #[test]
+    fn occ_iou_punishes_over_prediction() {
+        // Canvas 6×5, border 1 → image 4×3 at canvas (1..5, 1..4).
+        let gt_visible = mask(4, 3, &[(0, 0), (1, 0), (0, 1), (1, 1)]); // canvas (1..3, 1..3)
+        let mut on = vec![(1, 1), (2, 1), (1, 2), (2, 2)];
+        on.extend([(3, 1), (3, 2), (0, 1), (0, 2)]); // occluded in the image and off it
+        let gt_amodal = mask(6, 5, &on);
+        let v_on_canvas = mask(6, 5, &[(1, 1), (2, 1), (1, 2), (2, 2)]);
+        let t = Truth {
+            category: Category::Chair,
+            amodal_box: PixelBox::new(0.0, 0.0, 3.0, 2.0),
+            amodal_mask: gt_amodal.clone(),
+            visible_mask: gt_visible,
+            border: 1,
+        };
+        let with = |m: Mask| {
+            score(
+                &Prediction {
+                    category: Category::Chair,
+                    amodal_box: t.amodal_box,
+                    amodal_mask: m,
+                },
+                &t,
+            )
+        };
+        let full = with(mask(
+            6,
+            5,
+            &(0..30).map(|i| (i % 6, i / 6)).collect::<Vec<_>>(),
+        ));
+        // |O| = 4, |canvas ∖ V| = 30 − 4.
+        assert!((full.occ_iou.unwrap() - 4.0 / 26.0).abs() < 1e-6);
+        assert_eq!(full.occ_coverage, Some(1.0), "the old formula's failure");
+        assert_eq!(with(gt_amodal).occ_iou, Some(1.0));
+        let visible_only = with(v_on_canvas);
+        assert_eq!(visible_only.occ_iou, Some(0.0));
+        assert_eq!(visible_only.mask_iou, 0.5);
     }
 }

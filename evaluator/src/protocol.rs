@@ -576,6 +576,7 @@ mod tests {
             box_iou: iou,
             mask_iou: iou,
             occ_iou: occ,
+            occ_coverage: occ,
         }
     }
 

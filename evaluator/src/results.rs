@@ -282,7 +282,8 @@ pub fn report_md(e: &Evaluation, figures: &[FigureOutcome]) -> String {
 }
 
 /// `scores.parquet`: one row per scored prediction (row, instance, path, step) with the
-/// instance's category and difficulty; `occ_iou` is null without occluded pixels.
+/// instance's category and difficulty; `occ_iou` (and `occ_coverage`, |P ∩ O| / |O|, kept for
+/// comparison with the earlier formula) are null without occluded pixels.
 pub fn write_scores(path: &Path, c: &Computed) -> Result<()> {
     let oerr = |message: String| Error::Output {
         path: path.to_path_buf(),
@@ -301,6 +302,7 @@ pub fn write_scores(path: &Path, c: &Computed) -> Result<()> {
         Field::new("box_iou", DataType::Float32, false),
         Field::new("mask_iou", DataType::Float32, false),
         Field::new("occ_iou", DataType::Float32, true),
+        Field::new("occ_coverage", DataType::Float32, true),
     ]));
     let level = ZstdLevel::try_new(3).map_err(|e| oerr(e.to_string()))?;
     let props = WriterProperties::builder()
@@ -339,6 +341,12 @@ pub fn write_scores(path: &Path, c: &Computed) -> Result<()> {
             )),
             Arc::new(Float32Array::from(
                 steps.iter().map(|s| s.scores.occ_iou).collect::<Vec<_>>(),
+            )),
+            Arc::new(Float32Array::from(
+                steps
+                    .iter()
+                    .map(|s| s.scores.occ_coverage)
+                    .collect::<Vec<_>>(),
             )),
         ];
         let batch = RecordBatch::try_new(schema.clone(), cols).map_err(|e| oerr(e.to_string()))?;

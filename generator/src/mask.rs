@@ -121,19 +121,41 @@ impl Mask {
     /// Intersection over union with `other` (same size); 0 when both are empty or the sizes
     /// differ. The paper's AMask-IoU and the reward's mask term.
     pub fn iou(&self, other: &Mask) -> f32 {
-        let (inter, union) = self.inter_union(other, None);
+        let (inter, union) = self.inter_union(other);
         ratio(inter, union).unwrap_or(0.0)
     }
 
-    /// IoU inside the region `region` (same size): `|P∩G∩O| / |(P∪G)∩O|` with P = self,
-    /// G = `gt`; None when the region is empty. With O = GT amodal ∖ GT visible this is the
-    /// paper's AMask-Occ-IoU (see [`Mask::occluded_region`]).
-    pub fn iou_within(&self, gt: &Mask, region: &Mask) -> Option<f32> {
-        if region.area() == 0 {
-            return None;
+    /// The invisible parts of a prediction P = self and a GT amodal mask G (both on the canvas)
+    /// given the GT visible mask V (on the image, placed at (`border`, `border`)): P_occ = P ∖ V
+    /// and O = G ∖ V. Its [`InvisibleParts::iou`] is the paper's AMask-Occ-IoU (SPEC §8).
+    pub fn invisible_parts(&self, gt: &Mask, visible: &Mask, border: u32) -> InvisibleParts {
+        let mut parts = InvisibleParts::default();
+        if self.width != gt.width || self.height != gt.height {
+            return parts;
         }
-        let (inter, union) = self.inter_union(gt, Some(region));
-        Some(ratio(inter, union).unwrap_or(0.0))
+        let (w, h) = (self.width as usize, self.height as usize);
+        let (vw, vh, b) = (
+            visible.width as usize,
+            visible.height as usize,
+            border as usize,
+        );
+        for y in 0..h {
+            let row = y * w..(y + 1) * w;
+            let (p, g) = (&self.data[row.clone()], &gt.data[row]);
+            // V's row on the canvas, if this canvas row meets the image.
+            let v = (y >= b && y - b < vh).then(|| &visible.data[(y - b) * vw..(y - b + 1) * vw]);
+            for x in 0..w {
+                let in_v = v.is_some_and(|v| x >= b && x - b < vw && v[x - b] != 0);
+                if in_v {
+                    continue;
+                }
+                let (p, g) = (p[x] != 0, g[x] != 0);
+                parts.inter += u64::from(p && g);
+                parts.union += u64::from(p || g);
+                parts.occluded += u64::from(g);
+            }
+        }
+        parts
     }
 
     /// O = self ∖ `visible` for an amodal canvas mask and the image's visible mask placed at
@@ -156,26 +178,15 @@ impl Mask {
         o
     }
 
-    fn inter_union(&self, other: &Mask, region: Option<&Mask>) -> (u64, u64) {
+    fn inter_union(&self, other: &Mask) -> (u64, u64) {
         if self.width != other.width || self.height != other.height {
             return (0, 0);
         }
         let (mut inter, mut union) = (0u64, 0u64);
-        match region {
-            None => {
-                for (&p, &g) in self.data.iter().zip(&other.data) {
-                    let (p, g) = (p != 0, g != 0);
-                    inter += u64::from(p && g);
-                    union += u64::from(p || g);
-                }
-            }
-            Some(r) => {
-                for ((&p, &g), &o) in self.data.iter().zip(&other.data).zip(&r.data) {
-                    let (p, g, o) = (p != 0, g != 0, o != 0);
-                    inter += u64::from(p && g && o);
-                    union += u64::from((p || g) && o);
-                }
-            }
+        for (&p, &g) in self.data.iter().zip(&other.data) {
+            let (p, g) = (p != 0, g != 0);
+            inter += u64::from(p && g);
+            union += u64::from(p || g);
         }
         (inter, union)
     }
@@ -213,6 +224,32 @@ impl Mask {
             added += n;
         }
         added
+    }
+}
+
+/// Pixel counts of the invisible parts P_occ = P ∖ V and O = G ∖ V (see
+/// [`Mask::invisible_parts`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct InvisibleParts {
+    /// |P_occ ∩ O| (also |P ∩ O|: O lies outside V).
+    pub inter: u64,
+    /// |P_occ ∪ O|.
+    pub union: u64,
+    /// |O|: the target's occluded (or out-of-image) pixels.
+    pub occluded: u64,
+}
+
+impl InvisibleParts {
+    /// AMask-Occ-IoU, |P_occ ∩ O| / |P_occ ∪ O|; None when O is empty (the instance is left out).
+    /// A prediction equal to G scores 1, one equal to V scores 0, a full canvas |O| / |canvas ∖ V|.
+    pub fn iou(&self) -> Option<f32> {
+        (self.occluded > 0).then(|| self.inter as f32 / self.union as f32)
+    }
+
+    /// |P ∩ O| / |O|: the share of occluded pixels covered. Not an IoU (a full-canvas prediction
+    /// scores 1); SPEC §8's earlier formula for AMask-Occ-IoU reduced to it.
+    pub fn coverage(&self) -> Option<f32> {
+        (self.occluded > 0).then(|| self.inter as f32 / self.occluded as f32)
     }
 }
 
@@ -333,7 +370,7 @@ mod tests {
     }
 
     #[test]
-    fn iou_and_occluded_iou_by_hand() {
+    fn iou_and_invisible_part_iou_by_hand() {
         let gt_a = mask(5, 1, &[1, 1, 1, 1, 0]);
         let gt_v = mask(5, 1, &[1, 1, 0, 0, 0]);
         let pred = mask(5, 1, &[1, 0, 1, 0, 1]);
@@ -341,20 +378,45 @@ mod tests {
         assert!((pred.iou(&gt_a) - 2.0 / 5.0).abs() < 1e-6);
         let o = gt_a.occluded_region(&gt_v, 0);
         assert_eq!(o.data, vec![0, 0, 1, 1, 0]);
-        // O = {2, 3}; P∩G∩O = {2}; (P∪G)∩O = {2, 3}.
-        assert_eq!(pred.iou_within(&gt_a, &o), Some(0.5));
+        // O = {2, 3}; P_occ = P ∖ V = {2, 4}; ∩ = {2}, ∪ = {2, 3, 4}.
+        let parts = pred.invisible_parts(&gt_a, &gt_v, 0);
+        assert_eq!((parts.inter, parts.union, parts.occluded), (1, 3, 2));
+        assert!((parts.iou().unwrap() - 1.0 / 3.0).abs() < 1e-6);
+        assert_eq!(parts.coverage(), Some(0.5));
         // A fully visible target has no occluded region: left out (None).
-        assert_eq!(
-            pred.iou_within(&gt_v, &gt_v.occluded_region(&gt_v, 0)),
-            None
-        );
+        assert_eq!(pred.invisible_parts(&gt_v, &gt_v, 0).iou(), None);
         // Empty masks: IoU 0, never NaN.
         let empty = Mask::new(5, 1);
         assert_eq!(empty.iou(&empty), 0.0);
         assert_eq!(empty.iou(&gt_a), 0.0);
-        assert_eq!(empty.iou_within(&gt_a, &o), Some(0.0));
+        assert_eq!(empty.invisible_parts(&gt_a, &gt_v, 0).iou(), Some(0.0));
         // Different sizes never compare equal.
         assert_eq!(Mask::new(4, 1).iou(&gt_a), 0.0);
+        assert_eq!(Mask::new(4, 1).invisible_parts(&gt_a, &gt_v, 0).iou(), None);
+    }
+
+    #[test]
+    fn invisible_parts_place_the_visible_mask_on_the_canvas() {
+        // 2×2 image in a 4×4 canvas (border 1); V = image (1, 1) = canvas (2, 2).
+        let visible = mask(2, 2, &[0, 0, 0, 1]);
+        let mut gt = Mask::new(4, 4);
+        for (x, y) in [(2, 2), (3, 2), (3, 3), (2, 3)] {
+            gt.data[y * 4 + x] = 1;
+        }
+        // O = G ∖ V = 3 pixels. P = V: nothing invisible predicted.
+        let mut p_v = Mask::new(4, 4);
+        p_v.data[2 * 4 + 2] = 1;
+        assert_eq!(p_v.invisible_parts(&gt, &visible, 1).iou(), Some(0.0));
+        // The full canvas: |O| / |canvas ∖ V| = 3 / 15; coverage 1.
+        let full = Mask {
+            width: 4,
+            height: 4,
+            data: vec![1; 16],
+        };
+        let parts = full.invisible_parts(&gt, &visible, 1);
+        assert_eq!(parts.iou(), Some(3.0 / 15.0));
+        assert_eq!(parts.coverage(), Some(1.0));
+        assert_eq!(gt.invisible_parts(&gt, &visible, 1).iou(), Some(1.0));
     }
 
     #[test]

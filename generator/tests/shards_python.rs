@@ -59,8 +59,8 @@ fn python_reads_the_shards() {
     assert!(stdout.contains("OK"), "{stdout}");
 }
 
-/// `Mask::iou`, `Mask::iou_within` (occluded region) and `PixelBox::iou` on the synthetic
-/// dataset's masks agree with pycocotools.
+/// `Mask::iou`, `Mask::invisible_parts` (AMask-Occ-IoU) and `PixelBox::iou` on the synthetic
+/// dataset's masks agree with pycocotools and numpy.
 #[test]
 fn ious_match_pycocotools() {
     use evr_generator::mask::Mask;
@@ -84,17 +84,19 @@ fn ious_match_pycocotools() {
                 let a = Mask::from_rle(&e.amodal_mask[i]).unwrap();
                 let b = Mask::from_rle(&e.amodal_mask[i + 1]).unwrap();
                 let vis = Mask::from_rle(&e.visible_mask[i + 1]).unwrap();
-                let occ = b.occluded_region(&vis, border);
+                // V on the canvas: the invisible parts are what lies outside it.
+                let mut v_canvas = Mask::new(b.width, b.height);
+                v_canvas.union_at(&vis, i64::from(border), i64::from(border));
                 let (ba, bb) = (e.amodal_box[i], e.amodal_box[i + 1]);
                 cases.push(serde_json::json!({
                     "a": a.to_rle().unwrap(),
                     "b": b.to_rle().unwrap(),
-                    "occ": occ.to_rle().unwrap(),
+                    "visible": v_canvas.to_rle().unwrap(),
                     "box_a": ba,
                     "box_b": bb,
                     "mask_iou": a.iou(&b),
                     "box_iou": ba.iou(&bb),
-                    "occ_iou": a.iou_within(&b, &occ),
+                    "occ_iou": a.invisible_parts(&b, &vis, border).iou(),
                 }));
             }
         }

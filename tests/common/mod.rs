@@ -120,7 +120,14 @@ pub fn kill_resume_and_compare(args: &[&str], run: &Path, reference: &Path) {
     );
 }
 
-/// `evr train` arguments of a fixture stage-1 run on shortest paths (seed 3, 2 threads) into
+/// The libtorch thread count the training tests pass to `evr`: `EVR_TEST_THREADS` (set by
+/// `scripts/test-portability.sh`), else 2.
+pub fn threads() -> &'static str {
+    static T: OnceLock<String> = OnceLock::new();
+    T.get_or_init(|| std::env::var("EVR_TEST_THREADS").unwrap_or_else(|_| "2".into()))
+}
+
+/// `evr train` arguments of a fixture stage-1 run on shortest paths (seed 3, [`threads`]) into
 /// `out`, followed by `extra`.
 pub fn train_args<'a>(data: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut v = vec![
@@ -136,7 +143,7 @@ pub fn train_args<'a>(data: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&
         "--out",
         s(out),
         "--threads",
-        "2",
+        threads(),
         "--seed",
         "3",
     ];

@@ -4,10 +4,11 @@
 Usage: check_iou.py CASES_JSON
 
 Each case holds two COCO RLEs `a`, `b` (same size), two boxes `box_a`, `box_b` ([x0, y0, x1, y1]),
-an optional occluded region `occ` (RLE, same size) and the values Rust computed: `mask_iou`
-(`Mask::iou`), `box_iou` (`PixelBox::iou`) and `occ_iou` (`Mask::iou_within`, null when the
-region is empty). Mask and box IoUs come from `pycocotools.mask.iou`, the occluded one from
-the decoded masks. Exits non-zero on the first mismatch.
+an optional GT visible mask `visible` placed on the canvas (RLE, same size) and the values Rust
+computed: `mask_iou` (`Mask::iou`), `box_iou` (`PixelBox::iou`) and `occ_iou`
+(`Mask::invisible_parts(..).iou()`: the IoU of the invisible parts a ∖ V and b ∖ V, null when
+b ∖ V is empty). Mask and box IoUs come from `pycocotools.mask.iou`, the invisible-part one
+from the decoded masks. Exits non-zero on the first mismatch.
 """
 import json
 import sys
@@ -33,10 +34,10 @@ def main():
         bw = float(mask_utils.iou([xywh(c["box_a"])], [xywh(c["box_b"])], [0])[0][0])
         if abs(bw - c["box_iou"]) > 1e-5:
             sys.exit(f"check_iou.py: case {k}: box IoU {c['box_iou']} vs pycocotools {bw}")
-        if "occ" in c:
-            p, g, o = (mask_utils.decode(rle(x)).astype(bool) for x in (c["a"], c["b"], c["occ"]))
-            union = int(((p | g) & o).sum())
-            ow = None if o.sum() == 0 else (int((p & g & o).sum()) / union if union else 0.0)
+        if "visible" in c:
+            p, g, v = (mask_utils.decode(rle(c[k])).astype(bool) for k in ("a", "b", "visible"))
+            p_occ, o = p & ~v, g & ~v
+            ow = None if o.sum() == 0 else int((p_occ & o).sum()) / int((p_occ | o).sum())
             got = c["occ_iou"]
             if (ow is None) != (got is None) or (ow is not None and abs(ow - got) > 1e-6):
                 sys.exit(f"check_iou.py: case {k}: occluded IoU {got} vs {ow}")

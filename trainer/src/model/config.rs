@@ -150,8 +150,12 @@ pub struct StageConfig {
     pub decay_bias_and_norm: bool,
     /// Episodes per batch.
     pub batch: usize,
-    /// Passes over the training episodes.
+    /// Passes over the training episodes (the most; see `patience`).
     pub epochs: usize,
+    /// Early stopping: end once this many epochs in a row bring no better validation score
+    /// (the best checkpoint is kept); absent or null: train all `epochs`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub patience: Option<u64>,
     /// Learning-rate schedule.
     pub schedule: LrSchedule,
 }

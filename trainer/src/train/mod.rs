@@ -8,6 +8,7 @@
 //! the momentum buffers are in the checkpoint, and nothing else is random.
 
 pub mod checkpoint;
+pub mod early_stop;
 pub mod rmsprop;
 pub mod sgd;
 pub mod validate;
@@ -106,8 +107,11 @@ pub struct TrainReport {
     pub epochs: u64,
     /// Optimiser steps in all.
     pub steps: u64,
-    /// Whether all epochs ran (false after `stop_after`).
+    /// Whether training ended: all epochs ran or early stopping ended it (false after
+    /// `stop_after`).
     pub finished: bool,
+    /// Whether early stopping ended training before the config's maximum epochs.
+    pub stopped_early: bool,
     /// Epoch (1-based) of the best validation score; 0 if none yet.
     pub best_epoch: u64,
     /// Validation metrics of the best checkpoint (last step).
@@ -382,7 +386,11 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
     let input = cfg.input;
     let mut best_val: Option<ValMetrics> = None;
     let mut finished = true;
-    'epochs: while pos.epoch < epochs {
+    let early = early_stop::EarlyStop {
+        patience: stage_cfg.patience,
+    };
+    let mut stopped_early = early.exhausted(&pos) && pos.epoch < epochs;
+    'epochs: while pos.epoch < epochs && !stopped_early {
         for batch in train_loader.epoch(pos.epoch, pos.batch as usize) {
             let batch = batch?;
             let t0 = Instant::now();
@@ -431,13 +439,13 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
         let val = validate::validate(&model, &val_loader, device)?;
         pos.epoch += 1;
         pos.batch = 0;
-        let improved = val.score() > pos.best_score;
+        let verdict = early.observe(&mut pos, val.score());
+        let improved = verdict.improved;
         if improved {
-            pos.best_score = val.score();
-            pos.best_epoch = pos.epoch;
             checkpoint::save(&best, &vs, None, &pos)?;
             best_val = Some(val);
         }
+        stopped_early = verdict.stop && pos.epoch < epochs;
         log(serde_json::json!({
             "kind": "val", "epoch": pos.epoch, "step": pos.step,
             "class_acc": val.class_acc, "box_iou": val.box_iou, "mask_iou": val.mask_iou,
@@ -453,6 +461,14 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
             "validation"
         );
         checkpoint::save(&last, &vs, Some(&sgd), &pos)?;
+        if stopped_early {
+            tracing::info!(
+                epoch = pos.epoch,
+                best_epoch = pos.best_epoch,
+                "early stop: no better validation score in {} epochs",
+                stage_cfg.patience.unwrap_or(0)
+            );
+        }
     }
     bar.finish_and_clear();
     if best_val.is_none() && pos.best_epoch > 0 && best.is_file() {
@@ -469,6 +485,7 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
         epochs: pos.epoch,
         steps: pos.step,
         finished,
+        stopped_early,
         best_epoch: pos.best_epoch,
         val: best_val,
         baseline,
