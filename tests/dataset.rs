@@ -521,3 +521,40 @@ fn render_a_dataset_instance() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("no instance"));
 }
+
+/// The benchmark must regenerate to the same bytes on every machine: the fixture's files (and
+/// `dataset.json`, which holds every file's sha256) match `tests/fixture.sha256`, recorded on
+/// the developers' box (AMD EPYC, AVX2 without AVX-512; see docs/generate.md). llvmpipe
+/// compiles its rasteriser for the CPU it runs on, so this is the test that tells when another
+/// CPU renders other pixels. A change of generation on purpose updates that file and the docs.
+#[test]
+fn the_fixture_regenerates_to_the_recorded_bytes() {
+    use evr_generator::shards::manifest::sha256_file;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let recorded = std::fs::read_to_string(root.join("tests/fixture.sha256")).unwrap();
+    let mut differ = Vec::new();
+    let mut n = 0;
+    for line in recorded.lines().filter(|l| !l.starts_with('#')) {
+        let (want, name) = line.split_once("  ").expect("sha256sum format");
+        let got = sha256_file(&reference().join(name)).unwrap();
+        n += 1;
+        if got != want {
+            differ.push(format!("{name}: {got} (recorded {want})"));
+        }
+    }
+    assert!(n > 5, "only {n} recorded files");
+    // Instance tables hold the poses, visibility and difficulty; episode tables the pixels.
+    let pixels_only = differ
+        .iter()
+        .all(|d| d.starts_with("episodes-") || d.starts_with("dataset.json"));
+    assert!(
+        differ.is_empty(),
+        "the fixture's bytes differ from tests/fixture.sha256{}:\n{}",
+        if pixels_only {
+            " (only frames and masks: the instances are the same)"
+        } else {
+            ""
+        },
+        differ.join("\n")
+    );
+}

@@ -194,7 +194,9 @@ impl Scene {
             for (a, b) in corners {
                 let p_local = (n + t1 * a + t2 * b) * half;
                 let p = center + rot * p_local;
-                let wn = rot * n;
+                // Normalised here (IEEE sqrt and division), not in the shader: llvmpipe's
+                // normalize uses the CPU's approximate rsqrt, whose bits differ by vendor.
+                let wn = (rot * n).normalize();
                 let local = inv * (p - origin);
                 self.vertices.push(Vertex {
                     pos: p.to_array(),

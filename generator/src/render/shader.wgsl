@@ -82,7 +82,8 @@ fn vs_image(v: VIn) -> VOut {
     // × 1/2π: the phases count periods of the cheap `wave` below.
     o.waves = vec2<f32>(dot(q, vec3<f32>(1.0, 0.37, 0.71)) + ph,
         dot(q, vec3<f32>(-0.53, 1.1, 0.29)) * 1.7 + ph * 1.3) * 0.15915494;
-    let n = normalize(v.normal);
+    // Unit length already (scene.rs): no `normalize`, whose rsqrt is the CPU's approximation.
+    let n = v.normal;
     // Fixed light setup: a warm key light from above-front-left, a weak fill from the other side.
     let key = max(dot(n, normalize(vec3<f32>(0.35, 0.85, 0.4))), 0.0);
     let fill = max(dot(n, normalize(vec3<f32>(-0.5, 0.3, -0.6))), 0.0);
