@@ -1,6 +1,6 @@
 //! The whole benchmark on one profile (`evr reproduce`): generate → verify → statistics →
 //! stage 1 (PP and SP) → stage 2 (the policy) → rollouts (val, test, train) → stage 3 (AP) →
-//! predictions for Table 1's seven rows → evaluation. Every step is skipped when its outputs
+//! predictions for Table 1's seven rows and the control AP/PP* → evaluation. Every step is skipped when its outputs
 //! exist (a finished run's `report.json`, a rollout whose manifest names the current policy, a
 //! predictions summary, a verify marker naming the manifest's hash), so a killed run resumes
 //! where it stopped; an unfinished training run is resumed from its last checkpoint.
@@ -262,9 +262,12 @@ pub fn reproduce(
     ))?;
     s.done(how);
 
-    let s = Step::begin(9, "predictions for the seven rows of Table 1");
+    let s = Step::begin(
+        9,
+        "predictions for the seven rows of Table 1 and the control AP/PP*",
+    );
     let test_roll = o.rollout_dir(Split::Test);
-    let rows: [(&str, &str, &Path, Paths, bool); 7] = [
+    let rows: [(&str, &str, &Path, Paths, bool); 8] = [
         ("PP/PP", "pp", data, Paths::Passive, false),
         ("SP/PP", "sp", data, Paths::Passive, false),
         ("SP/PP*", "sp", data, Paths::Shortest, true),
@@ -272,7 +275,11 @@ pub fn reproduce(
         ("SP/SP", "sp", data, Paths::Shortest, false),
         ("SP/AP", "sp", &test_roll, Paths::Active, false),
         ("AP/AP", "ap", &test_roll, Paths::Active, false),
+        // The AP model on the first frame of its own paths, replicated: the control that holds
+        // AP/AP's frame count equal (table1_controls.tex).
+        ("AP/PP*", "ap", &test_roll, Paths::Active, true),
     ];
+    let n_rows = rows.len();
     let mut entries = Vec::new();
     let mut predicted = 0;
     for (row, model, dir, paths, replicate) in rows {
@@ -305,7 +312,7 @@ pub fn reproduce(
         &data.join("rows.json"),
         format!("{rows_json:#}\n").as_bytes(),
     )?;
-    s.done(&format!("{predicted} of 7 predicted"));
+    s.done(&format!("{predicted} of {n_rows} predicted"));
 
     let s = Step::begin(10, "evaluation: Table 1, intervals, figures");
     let r = evr_evaluator::evaluate_run(&evr_evaluator::EvalOptions {

@@ -21,6 +21,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     for f in [
         "table1.tex",
         "table1_ci.tex",
+        "table1_controls.tex",
         "category_table.tex",
         "metrics.json",
         "metrics.csv",
@@ -50,6 +51,36 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     assert!(numbers >= 7 * 9, "only {numbers} numbers in the rows");
     let table = std::fs::read_to_string(results.join("table1.tex")).unwrap();
     assert!(table.contains("ActivePath") && table.contains("\\toprule"));
+    assert!(
+        !table.contains("AP/PP*"),
+        "the control row stays out of Table 1"
+    );
+    // The within-model controls: both moving gains at equal frames and the four moving rows'
+    // step T − step 0, each with finite numbers.
+    let controls = metrics["controls"].as_array().unwrap();
+    let labels: Vec<&str> = controls
+        .iter()
+        .map(|c| c["control"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        labels,
+        [
+            "SP/SP - SP/PP*",
+            "AP/AP - AP/PP*",
+            "SP/RP: step 10 - step 0",
+            "SP/SP: step 10 - step 0",
+            "SP/AP: step 10 - step 0",
+            "AP/AP: step 10 - step 0"
+        ]
+    );
+    let mut numbers = 0;
+    for c in controls {
+        collect_finite(&c["difference"], &mut numbers);
+    }
+    assert!(numbers >= 6 * 4, "only {numbers} numbers in the controls");
+    assert_eq!(metrics["control_rows"][0]["name"], "AP/PP*");
+    let tex = std::fs::read_to_string(results.join("table1_controls.tex")).unwrap();
+    assert!(tex.contains("AP/AP $-$ AP/PP*"), "{tex}");
 
     // A second run finds everything done.
     let o = evr().args(args).output().unwrap();
@@ -63,7 +94,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         (6, "kept"),
         (7, "kept"),
         (8, "kept"),
-        (9, "0 of 7 predicted"),
+        (9, "0 of 8 predicted"),
     ] {
         let tag = format!("[{k}/10]");
         assert!(

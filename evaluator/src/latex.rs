@@ -256,6 +256,47 @@ pub fn table1_ci(e: &Evaluation) -> String {
     out
 }
 
+/// `table1_controls.tex`: the within-model controls, each a paired difference with its 95 %
+/// interval — the moving gain of one model at equal frame count (SP/SP − SP/PP*, AP/AP −
+/// AP/PP*) and what each moving row's steps added (step T − step 0). Only these credit moving.
+pub fn table1_controls(e: &Evaluation) -> String {
+    let mut out = String::from(
+        "% Within-model controls, written by `evr eval`; needs \\usepackage{booktabs}.\n\
+         \\begin{table*}[!t]\n    \\centering\n    \\footnotesize\n    \\setlength{\\tabcolsep}{3pt}\n    \
+         \\begin{tabular}{l l r c c c r c}\n    \\toprule\n    Control & Set & $n$",
+    );
+    out += " & Clss-Acc & ABox-IoU & AMask-IoU & $n_{\\mathrm{occ}}$ & AMask-Occ-IoU \\\\\n    \\midrule\n";
+    if e.controls.is_empty() {
+        out += "    \\multicolumn{8}{l}{no control: the run lacks the rows they compare} \\\\\n";
+    }
+    for c in &e.controls {
+        for (j, g) in Group::TABLE.into_iter().enumerate() {
+            let lead = if j == 0 {
+                escape(&c.kind.label()).replace(" - ", " $-$ ")
+            } else {
+                String::new()
+            };
+            out += &format!(
+                "    {lead} & {} & {} \\\\\n",
+                g.name(),
+                ci_cells(&c.cells, g, true)
+            );
+        }
+    }
+    out += &format!(
+        "    \\bottomrule\n    \\end{{tabular}}\n    \\caption{{Within-model controls (percent): \
+         paired differences over the instances both sides scored, with 95\\,\\% bootstrap \
+         percentile intervals ({} resamples, seed {}). $A - B^{{*}}$: one model moving against \
+         the same model on its first frame replicated as often, so only the views differ; \
+         ``step $T$ $-$ step 0'': what a moving row's steps added to its own first-frame \
+         prediction. {}}}\n    \\label{{table:controls}}\n\\end{{table*}}\n",
+        e.bootstrap.resamples,
+        e.bootstrap.seed,
+        provenance(e)
+    );
+    out
+}
+
 fn pair_lines(p: &PairResult) -> String {
     let mut out = String::new();
     for (j, g) in Group::TABLE.into_iter().enumerate() {
@@ -317,6 +358,7 @@ pub fn category_table(e: &Evaluation) -> String {
 pub(crate) mod tests {
     use super::*;
     use crate::bootstrap::{Bootstrap, Estimate};
+    use crate::protocol::{ControlKind, ControlResult};
     use evr_generator::profile::Split;
     use std::collections::BTreeMap;
 
@@ -356,7 +398,7 @@ pub(crate) mod tests {
     pub(crate) fn sample(missing: &[RowName]) -> Evaluation {
         let mut rows = Vec::new();
         for (i, row) in RowName::ALL.into_iter().enumerate() {
-            if missing.contains(&row) {
+            if missing.contains(&row) || !row.in_table1() {
                 continue;
             }
             let mut cells = BTreeMap::new();
@@ -401,13 +443,46 @@ pub(crate) mod tests {
             last_step: 10,
             bootstrap: Bootstrap::default(),
             rows,
+            control_rows: Vec::new(),
             pairs: vec![PairResult {
                 a: RowName::ApAp,
                 b: RowName::PpPp,
                 instances: 10,
-                cells: pc,
+                cells: pc.clone(),
             }],
+            controls: vec![
+                ControlResult {
+                    kind: ControlKind::Moving {
+                        a: RowName::SpSp,
+                        b: RowName::SpPpStar,
+                    },
+                    instances: 10,
+                    cells: pc.clone(),
+                },
+                ControlResult {
+                    kind: ControlKind::Steps {
+                        row: RowName::ApAp,
+                        from: 0,
+                        to: 10,
+                    },
+                    instances: 10,
+                    cells: pc,
+                },
+            ],
         }
+    }
+
+    #[test]
+    fn controls_table_lists_each_control_with_intervals() {
+        let t = table1_controls(&sample(&[]));
+        assert!(t.contains("SP/SP $-$ SP/PP*"), "{t}");
+        assert!(t.contains("AP/AP: step 10 $-$ step 0"), "{t}");
+        assert!(t.contains("$+1.2$ {\\scriptsize$[-0.3, +2.0]$}"), "{t}");
+        assert!(t.contains("\\label{table:controls}"), "{t}");
+        // No controls: a table that says so, still valid LaTeX.
+        let mut e = sample(&[]);
+        e.controls.clear();
+        assert!(table1_controls(&e).contains("no control"), "none");
     }
 
     #[test]

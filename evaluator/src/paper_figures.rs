@@ -115,6 +115,7 @@ pub fn row_colour(r: RowName) -> RGBColor {
         RowName::SpSp => RGBColor(31, 119, 180),
         RowName::SpAp => RGBColor(255, 127, 14),
         RowName::ApAp => RGBColor(214, 39, 40),
+        RowName::ApPpStar => RGBColor(148, 103, 189),
     }
 }
 

@@ -29,11 +29,14 @@ pub enum RowName {
     SpAp,
     /// ActivePath / ActivePath.
     ApAp,
+    /// ActivePath / Passive*: the AP model on the first frame of its own paths, replicated. Not
+    /// a row of Table 1: the control that holds its frame count equal to AP/AP's.
+    ApPpStar,
 }
 
 impl RowName {
-    /// Every row in the paper's order.
-    pub const ALL: [RowName; 7] = [
+    /// Every row: Table 1's seven in the paper's order, then the control-only AP/PP*.
+    pub const ALL: [RowName; 8] = [
         RowName::PpPp,
         RowName::SpPp,
         RowName::SpPpStar,
@@ -41,7 +44,13 @@ impl RowName {
         RowName::SpSp,
         RowName::SpAp,
         RowName::ApAp,
+        RowName::ApPpStar,
     ];
+
+    /// Whether the row is one of Table 1's seven (AP/PP* only feeds the controls).
+    pub fn in_table1(self) -> bool {
+        self != RowName::ApPpStar
+    }
 
     /// Short name, as in `rows.json`: `SP/PP*`.
     pub fn name(self) -> &'static str {
@@ -53,6 +62,7 @@ impl RowName {
             RowName::SpSp => "SP/SP",
             RowName::SpAp => "SP/AP",
             RowName::ApAp => "AP/AP",
+            RowName::ApPpStar => "AP/PP*",
         }
     }
 
@@ -65,7 +75,7 @@ impl RowName {
     pub fn train(self) -> &'static str {
         match self {
             RowName::PpPp => "Passive",
-            RowName::ApAp => "ActivePath",
+            RowName::ApAp | RowName::ApPpStar => "ActivePath",
             _ => "ShortestPath",
         }
     }
@@ -74,7 +84,7 @@ impl RowName {
     pub fn test(self) -> &'static str {
         match self {
             RowName::PpPp | RowName::SpPp => "Passive",
-            RowName::SpPpStar => "Passive*",
+            RowName::SpPpStar | RowName::ApPpStar => "Passive*",
             RowName::SpRp => "RandomPath",
             RowName::SpSp => "ShortestPath",
             RowName::SpAp | RowName::ApAp => "ActivePath",
@@ -85,14 +95,14 @@ impl RowName {
     pub fn test_kind(self) -> PathKind {
         match self {
             RowName::SpRp => PathKind::Random,
-            RowName::SpAp | RowName::ApAp => PathKind::Active,
+            RowName::SpAp | RowName::ApAp | RowName::ApPpStar => PathKind::Active,
             _ => PathKind::Shortest,
         }
     }
 
     /// Whether the model saw frame 0 repeated (the PP* view).
     pub fn replicated(self) -> bool {
-        self == RowName::SpPpStar
+        matches!(self, RowName::SpPpStar | RowName::ApPpStar)
     }
 
     /// A passive test without replication sees one frame: only step 0 exists, and it is the
@@ -455,6 +465,24 @@ pub struct PairResult {
 /// The paired difference of rows `a` and `b` at `step`.
 pub fn pair(a: &RowScores, b: &RowScores, step: u32, bs: &Bootstrap) -> PairResult {
     let (sa, sb) = (&a.steps[step as usize], &b.steps[step as usize]);
+    let label = format!("{} - {}", a.row.name(), b.row.name());
+    let (instances, cells) = paired_cells(sa, sb, &label, bs);
+    PairResult {
+        a: a.row,
+        b: b.row,
+        instances,
+        cells,
+    }
+}
+
+/// Paired differences `a − b` over the instances both score sets hold, per (metric, Table 1
+/// group), with their bootstrap intervals (the resampling stream named by `label`).
+fn paired_cells(
+    sa: &StepScores,
+    sb: &StepScores,
+    label: &str,
+    bs: &Bootstrap,
+) -> (usize, BTreeMap<(Metric, Group), Estimate>) {
     let common: Vec<(&InstanceScore, &InstanceScore)> = sa
         .iter()
         .filter_map(|(id, x)| sb.get(id).map(|y| (x, y)))
@@ -468,24 +496,102 @@ pub fn pair(a: &RowScores, b: &RowScores, step: u32, bs: &Bootstrap) -> PairResu
                 .filter(|(x, _)| g.contains(x))
                 .filter_map(|(x, y)| Some((x.values[i]?, y.values[i]?)))
                 .collect();
-            let label = format!(
-                "{} - {} {} {}",
-                a.row.name(),
-                b.row.name(),
-                m.key(),
-                g.name()
-            );
+            let label = format!("{label} {} {}", m.key(), g.name());
             if let Some(e) = paired_ci(&pairs, bs, &label) {
                 cells.insert((m, g), e);
             }
         }
     }
-    PairResult {
-        a: a.row,
-        b: b.row,
-        instances: common.len(),
-        cells,
+    (common.len(), cells)
+}
+
+/// What a within-model control compares: each isolates moving from everything else a row
+/// pair of Table 1 also changes (the model, its training length, the frames' count).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlKind {
+    /// One model, the same number of frames: row `a` moves, row `b` sees its first frame
+    /// replicated (SP/SP − SP/PP*, AP/AP − AP/PP*).
+    Moving {
+        /// The moving row.
+        a: RowName,
+        /// The same model on the replicated first frame.
+        b: RowName,
+    },
+    /// One row, its prediction after step `to` minus after step `from` (0): what the steps
+    /// taken added.
+    Steps {
+        /// The moving row.
+        row: RowName,
+        /// Earlier step.
+        from: u32,
+        /// Later step.
+        to: u32,
+    },
+}
+
+impl ControlKind {
+    /// Label in tables and JSON: `SP/SP - SP/PP*`, `SP/SP: step 10 - step 0`.
+    pub fn label(self) -> String {
+        match self {
+            ControlKind::Moving { a, b } => format!("{} - {}", a.name(), b.name()),
+            ControlKind::Steps { row, from, to } => {
+                format!("{}: step {to} - step {from}", row.name())
+            }
+        }
     }
+}
+
+/// A control's paired differences.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlResult {
+    /// What is compared.
+    pub kind: ControlKind,
+    /// Instances in both score sets.
+    pub instances: usize,
+    /// Mean difference and interval per (metric, Table 1 group).
+    pub cells: BTreeMap<(Metric, Group), Estimate>,
+}
+
+/// The moving-gain controls at equal frame count: (moving row, its model on frame 0 replicated).
+pub const MOVING_CONTROLS: [(RowName, RowName); 2] = [
+    (RowName::SpSp, RowName::SpPpStar),
+    (RowName::ApAp, RowName::ApPpStar),
+];
+
+/// The within-model controls of the rows present at `step`: [`MOVING_CONTROLS`] whose rows are
+/// both there, then every moving row's step-`step` minus step-0 (none at step 0).
+pub fn controls(rows: &[RowScores], step: u32, bs: &Bootstrap) -> Vec<ControlResult> {
+    let find = |r: RowName| rows.iter().find(|s| s.row == r);
+    let mut out = Vec::new();
+    for (a, b) in MOVING_CONTROLS {
+        if let (Some(ra), Some(rb)) = (find(a), find(b)) {
+            let kind = ControlKind::Moving { a, b };
+            let (sa, sb) = (&ra.steps[step as usize], &rb.steps[step as usize]);
+            let (instances, cells) = paired_cells(sa, sb, &kind.label(), bs);
+            out.push(ControlResult {
+                kind,
+                instances,
+                cells,
+            });
+        }
+    }
+    if step > 0 {
+        for r in rows.iter().filter(|r| r.row.moves()) {
+            let kind = ControlKind::Steps {
+                row: r.row,
+                from: 0,
+                to: step,
+            };
+            let (instances, cells) =
+                paired_cells(&r.steps[step as usize], &r.steps[0], &kind.label(), bs);
+            out.push(ControlResult {
+                kind,
+                instances,
+                cells,
+            });
+        }
+    }
+    out
 }
 
 /// The differences computed when `rows.json` names none, each answering one of the paper's
@@ -522,10 +628,14 @@ pub struct Evaluation {
     pub last_step: u32,
     /// How intervals were drawn.
     pub bootstrap: Bootstrap,
-    /// The rows present, in the paper's order.
+    /// Table 1's rows present, in the paper's order.
     pub rows: Vec<RowResult>,
+    /// The control-only rows present (AP/PP*).
+    pub control_rows: Vec<RowResult>,
     /// Paired differences.
     pub pairs: Vec<PairResult>,
+    /// Within-model controls (`table1_controls.tex`).
+    pub controls: Vec<ControlResult>,
 }
 
 impl Evaluation {
@@ -760,5 +870,64 @@ mod tests {
         assert_eq!(RowName::from_name("SP/XX"), None);
         assert_eq!(RowName::SpPpStar.test(), "Passive*");
         assert!(RowName::SpRp.moves() && !RowName::SpPpStar.moves());
+        let ap_star = RowName::ApPpStar;
+        assert!(!ap_star.in_table1() && !ap_star.moves() && ap_star.replicated());
+        assert_eq!(ap_star.test_kind(), PathKind::Active);
+        assert_eq!(RowName::ALL.iter().filter(|r| r.in_table1()).count(), 7);
+    }
+
+    #[test]
+    fn controls_pair_one_model_moving_against_its_replicated_frame_and_step_t_against_zero() {
+        let t = truth(&[
+            ("a", Category::Bed, Difficulty::Easy),
+            ("b", Category::Sofa, Difficulty::Hard),
+        ]);
+        let (sh, act) = (PathKind::Shortest, PathKind::Active);
+        // SP/SP's box IoU rises 0.2 → 0.6 (a) and 0.4 → 0.5 (b) over steps 0..2.
+        let curve = |id: &str, kind, lo: f32, hi: f32| -> Vec<ScoredStep> {
+            (0..=2)
+                .map(|k| {
+                    let x = lo + (hi - lo) * k as f32 / 2.0;
+                    step(id, kind, 0, k, sc(1.0, x, Some(x)))
+                })
+                .collect()
+        };
+        let mut sp = curve("a", sh, 0.2, 0.6);
+        sp.extend(curve("b", sh, 0.4, 0.5));
+        let mut star = curve("a", sh, 0.25, 0.25);
+        star.extend(curve("b", sh, 0.5, 0.5));
+        let rows = [
+            row_scores(RowName::SpSp, Path::new("sp"), &sp, &t, 2).unwrap(),
+            row_scores(RowName::SpPpStar, Path::new("st"), &star, &t, 2).unwrap(),
+            row_scores(
+                RowName::ApAp,
+                Path::new("ap"),
+                &curve("a", act, 0.5, 0.5),
+                &t,
+                2,
+            )
+            .unwrap(),
+        ];
+        let c = controls(&rows, 2, &Bootstrap::default());
+        // AP/AP has no AP/PP*: only SP's moving control, then one step control per moving row.
+        let labels: Vec<String> = c.iter().map(|x| x.kind.label()).collect();
+        assert_eq!(
+            labels,
+            [
+                "SP/SP - SP/PP*",
+                "SP/SP: step 2 - step 0",
+                "AP/AP: step 2 - step 0"
+            ]
+        );
+        // (0.6 − 0.25 + 0.5 − 0.5) / 2 at equal frames; (0.4 + 0.1) / 2 over the steps.
+        let mv = c[0].cells[&(Metric::BoxIou, Group::All)];
+        assert!(close(mv.mean, 0.175) && mv.n == 2, "{mv:?}");
+        assert!(close(c[0].cells[&(Metric::BoxIou, Group::Hard)].mean, 0.0));
+        assert!(close(c[1].cells[&(Metric::MaskIou, Group::All)].mean, 0.25));
+        assert!(close(c[1].cells[&(Metric::OccIou, Group::Easy)].mean, 0.4));
+        assert!(close(c[2].cells[&(Metric::BoxIou, Group::All)].mean, 0.0));
+        assert_eq!(c[2].instances, 1);
+        // At step 0 the step controls are empty, so left out.
+        assert_eq!(controls(&rows, 0, &Bootstrap::default()).len(), 1);
     }
 }

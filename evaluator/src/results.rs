@@ -7,7 +7,7 @@ use crate::bootstrap::Estimate;
 use crate::error::{Error, Result};
 use crate::latex;
 use crate::paper_figures::{self, FigureOutcome, PathSet};
-use crate::protocol::{Evaluation, Group, Metric, RowName};
+use crate::protocol::{Evaluation, Group, Metric};
 use crate::run::Computed;
 use arrow_array::{ArrayRef, Float32Array, RecordBatch, StringArray, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
@@ -26,6 +26,7 @@ pub fn write_all(dir: &Path, c: &Computed, paths: &PathSet) -> Result<Vec<PathBu
     let texts = [
         ("table1.tex", latex::table1(e)),
         ("table1_ci.tex", latex::table1_ci(e)),
+        ("table1_controls.tex", latex::table1_controls(e)),
         ("category_table.tex", latex::category_table(e)),
         ("metrics.json", format!("{:#}\n", metrics_json(e))),
         ("metrics.csv", metrics_csv(e)),
@@ -99,28 +100,37 @@ fn cells_json(cells: &BTreeMap<(Metric, Group), Estimate>, groups: &[Group]) -> 
 /// means, then the paired differences. Values are fractions (the tables show percent).
 pub fn metrics_json(e: &Evaluation) -> Value {
     let every: Vec<Group> = Group::every().collect();
-    let rows: Vec<Value> = e
-        .rows
-        .iter()
-        .map(|r| {
-            let mut steps = serde_json::Map::new();
-            for m in Metric::ALL {
-                let mut g = serde_json::Map::new();
-                for x in Group::TABLE {
-                    g.insert(x.name().into(), json!(r.per_step.get(&(m, x))));
-                }
-                steps.insert(m.key().into(), g.into());
+    let row_json = |r: &crate::protocol::RowResult| {
+        let mut steps = serde_json::Map::new();
+        for m in Metric::ALL {
+            let mut g = serde_json::Map::new();
+            for x in Group::TABLE {
+                g.insert(x.name().into(), json!(r.per_step.get(&(m, x))));
             }
+            steps.insert(m.key().into(), g.into());
+        }
+        json!({
+            "name": r.row.name(),
+            "train": r.row.train(),
+            "test": r.row.test(),
+            "predictions": r.predictions,
+            "episodes": r.episodes,
+            "instances": r.instances,
+            "occ_excluded": r.occ_excluded,
+            "metrics": cells_json(&r.cells, &every),
+            "per_step": steps,
+        })
+    };
+    let rows: Vec<Value> = e.rows.iter().map(row_json).collect();
+    let control_rows: Vec<Value> = e.control_rows.iter().map(row_json).collect();
+    let controls: Vec<Value> = e
+        .controls
+        .iter()
+        .map(|c| {
             json!({
-                "name": r.row.name(),
-                "train": r.row.train(),
-                "test": r.row.test(),
-                "predictions": r.predictions,
-                "episodes": r.episodes,
-                "instances": r.instances,
-                "occ_excluded": r.occ_excluded,
-                "metrics": cells_json(&r.cells, &every),
-                "per_step": steps,
+                "control": c.kind.label(),
+                "instances": c.instances,
+                "difference": cells_json(&c.cells, &Group::TABLE),
             })
         })
         .collect();
@@ -150,7 +160,9 @@ pub fn metrics_json(e: &Evaluation) -> Value {
             "interval": "95 % percentile, instances resampled with replacement",
         },
         "rows": rows,
+        "control_rows": control_rows,
         "pairs": pairs,
+        "controls": controls,
     })
 }
 
@@ -158,11 +170,10 @@ pub fn metrics_json(e: &Evaluation) -> Value {
 pub fn metrics_csv(e: &Evaluation) -> String {
     let mut out = String::from("kind,row,baseline,metric,group,step,n,mean,ci_lo,ci_hi\n");
     let mut line =
-        |kind: &str, row: RowName, base: &str, cells: &BTreeMap<(Metric, Group), Estimate>| {
+        |kind: &str, row: &str, base: &str, cells: &BTreeMap<(Metric, Group), Estimate>| {
             for ((m, g), x) in cells {
                 out += &format!(
-                    "{kind},{},{base},{},{},{},{},{},{},{}\n",
-                    row.name(),
+                    "{kind},{row},{base},{},{},{},{},{},{},{}\n",
                     m.key(),
                     g.name(),
                     e.step,
@@ -173,11 +184,14 @@ pub fn metrics_csv(e: &Evaluation) -> String {
                 );
             }
         };
-    for r in &e.rows {
-        line("row", r.row, "", &r.cells);
+    for r in e.rows.iter().chain(&e.control_rows) {
+        line("row", r.row.name(), "", &r.cells);
     }
     for p in &e.pairs {
-        line("difference", p.a, p.b.name(), &p.cells);
+        line("difference", p.a.name(), p.b.name(), &p.cells);
+    }
+    for c in &e.controls {
+        line("control", &c.kind.label(), "", &c.cells);
     }
     out
 }
@@ -258,9 +272,20 @@ pub fn report_md(e: &Evaluation, figures: &[FigureOutcome]) -> String {
             out += &lines(&format!("{} − {}", p.a.name(), p.b.name()), &p.cells, true);
         }
     }
+    out += "\n## Within-model controls (the only comparisons that credit moving)\n\n\
+            One model moving against the same model on its first frame replicated as often \
+            (A − B*), and each moving row's step T against its own step 0; paired over \
+            instances, 95 % intervals.\n\n| Control ";
+    out += header;
+    if e.controls.is_empty() {
+        out += "| (none: the run lacks the rows they compare) | | | | | | | |\n";
+    }
+    for c in &e.controls {
+        out += &lines(&c.kind.label().replace(" - ", " − "), &c.cells, true);
+    }
     out += "\n## Rows\n\n| Row | predictions | episodes | instances | without occluded pixels |\n\
             |---|---|---:|---:|---:|\n";
-    for r in &e.rows {
+    for r in e.rows.iter().chain(&e.control_rows) {
         out += &format!(
             "| {} | `{}` | {} | {} | {} |\n",
             r.row.name(),
@@ -364,7 +389,7 @@ mod tests {
 
     #[test]
     fn json_csv_and_markdown_hold_every_number() {
-        let e = crate::latex::tests::sample(&[RowName::SpRp]);
+        let e = crate::latex::tests::sample(&[crate::protocol::RowName::SpRp]);
         let j = metrics_json(&e);
         assert_eq!(j["rows"].as_array().unwrap().len(), 6);
         let pp = &j["rows"][0];
@@ -382,8 +407,15 @@ mod tests {
         assert_eq!(j["pairs"][0]["difference"]["class_acc"]["all"], Value::Null);
         assert_eq!(j["manifest_sha256"], "0123456789abcdef");
         let csv = metrics_csv(&e);
-        // 6 rows × 4 metrics × 11 groups + the one difference cell, plus the header.
-        assert_eq!(csv.lines().count(), 1 + 6 * 4 * 11 + 1);
+        // 6 rows × 4 metrics × 11 groups + the one difference cell + two control cells, plus
+        // the header.
+        assert_eq!(csv.lines().count(), 1 + 6 * 4 * 11 + 1 + 2);
+        assert!(csv.contains("\ncontrol,SP/SP - SP/PP*,,box_iou,all,10,10,0.012,"));
+        assert_eq!(j["controls"][1]["control"], "AP/AP: step 10 - step 0");
+        assert_eq!(
+            j["controls"][0]["difference"]["box_iou"]["hard"],
+            Value::Null
+        );
         assert!(
             csv.contains("\nrow,PP/PP,,class_acc,all,10,10,0.4,"),
             "{csv}"

@@ -202,10 +202,10 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
         path: spec.data.clone(),
         message: "the run has no rows".into(),
     })?;
-    let rows = row_scores
+    let (rows, control_rows) = row_scores
         .iter()
         .map(|s| protocol::aggregate(s, step, &spec.bootstrap))
-        .collect();
+        .partition(|r| r.row.in_table1());
     let find = |r: RowName| row_scores.iter().find(|s| s.row == r);
     let pairs = spec
         .pairs
@@ -221,7 +221,9 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
         last_step,
         bootstrap: spec.bootstrap,
         rows,
+        control_rows,
         pairs,
+        controls: protocol::controls(&row_scores, step, &spec.bootstrap),
     };
     Ok(Computed {
         evaluation,
