@@ -550,8 +550,7 @@ fn run(
             .to_device(device);
         let logp = Tensor::stack(&played.log_probs, 0);
         let entropy = Tensor::stack(&played.entropy, 0).mean(Kind::Float);
-        let pg = -(&logp * &adv).sum(Kind::Float) / n as f64;
-        let loss = &pg - &entropy * tc.entropy;
+        let loss = policy_loss(&logp, &adv, &entropy, tc.entropy);
         optim.rms.zero_grad();
         loss.backward();
         let grad_norm = optim.rms.clip_grad_norm(tc.grad_clip_norm);
@@ -628,6 +627,14 @@ fn run(
 
 /// The leave-one-out baseline b[n][t] of returns `g` [n][t] whose rows come in groups of `k`
 /// samples of one instance: the mean of the group's other rows at each step.
+/// REINFORCE's loss for one update: −Σ_t,n A[t][n] log π(a[t][n]) / N, minus `entropy_coef`
+/// times the mean entropy. `logp` and `adv` are [T, N] (the advantage a constant).
+fn policy_loss(logp: &Tensor, adv: &Tensor, entropy: &Tensor, entropy_coef: f64) -> Tensor {
+    let n = logp.size().last().copied().unwrap_or(1).max(1);
+    let pg = -(logp * adv).sum(Kind::Float) / n as f64;
+    pg - entropy * entropy_coef
+}
+
 fn leave_one_out(g: &[Vec<f64>], k: usize) -> Vec<Vec<f64>> {
     let k = k.max(2);
     g.iter()
@@ -718,7 +725,79 @@ pub fn load_policy(
 
 #[cfg(test)]
 mod tests {
+    use super::super::net::ACTIONS;
     use super::*;
+
+    /// The update's direction, on the real policy net and optimiser: with a positive advantage
+    /// for one action and negative for the others, every small RMSProp step on [`policy_loss`]
+    /// raises that action's probability. This holds on any CPU (a first-order property), where "30 updates raise the fixture's sampled reward" does not: under SSE4.1 at
+    /// one thread the learned fixture policy ended below a frozen one.
+    #[test]
+    fn an_update_raises_the_probability_of_actions_with_positive_advantage() {
+        let cfg = PolicyConfig::load(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/policies/fixture.json"),
+        )
+        .unwrap();
+        tch::manual_seed(11);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = PolicyNet::new(&vs, &cfg).unwrap();
+        let n = 6i64;
+        let obs = Tensor::rand(
+            [n, 7, cfg.input.height, cfg.input.width],
+            (Kind::Float, Device::Cpu),
+        );
+        let good = 2i64;
+        let mut rms = RmsProp::new(&vs, cfg.training.alpha, cfg.training.eps);
+        let prob_of_good = || {
+            let st = net.init_state(n, Device::Cpu);
+            let (logits, _) = net.step(&obs, &st, false).unwrap();
+            logits
+                .softmax(-1, Kind::Float)
+                .select(1, good)
+                .mean(Kind::Float)
+                .double_value(&[])
+        };
+        let start = prob_of_good();
+        let mut last = start;
+        for _ in 0..5 {
+            let st = net.init_state(n, Device::Cpu);
+            // BatchNorm on its running statistics, so the function stepped is the one measured.
+            let (logits, _) = net.step(&obs, &st, false).unwrap();
+            let logp_all = logits.log_softmax(-1, Kind::Float);
+            // Every action taken once per episode: +1 for `good`, −1/5 for the others, so the
+            // advantages sum to 0 as after a baseline (then d/dlogit_a = A_a exactly).
+            let actions = Tensor::arange(ACTIONS, (Kind::Int64, Device::Cpu));
+            let logp = logp_all.index_select(1, &actions).transpose(0, 1);
+            let adv = Tensor::from_slice(
+                &(0..ACTIONS)
+                    .map(|a| {
+                        if a == good {
+                            1.0f32
+                        } else {
+                            -1.0 / (ACTIONS - 1) as f32
+                        }
+                    })
+                    .collect::<Vec<_>>(),
+            )
+            .view([ACTIONS, 1])
+            .expand([ACTIONS, n], false);
+            let entropy = -(logp_all.exp() * &logp_all).sum_dim_intlist(-1, false, Kind::Float);
+            let loss = policy_loss(&logp, &adv, &entropy.mean(Kind::Float), 0.0);
+            rms.zero_grad();
+            loss.backward();
+            rms.clip_grad_norm(cfg.training.grad_clip_norm);
+            // A small step: RMSProp's first steps move every weight by about 10 × lr (its
+            // square average starts at 0), far from first order at the fixture's lr.
+            rms.step(1e-4);
+            let p = prob_of_good();
+            assert!(
+                p > last,
+                "π(good) {last:.4} → {p:.4}: the update went the wrong way"
+            );
+            last = p;
+        }
+        assert!(last > start + 0.05, "π(good) only {start:.3} → {last:.3}");
+    }
 
     #[test]
     fn the_leave_one_out_baseline_is_the_mean_of_the_instances_other_samples() {
