@@ -9,10 +9,7 @@
 # Prints one line per combination and a closing "N passed, N failed" line; exits 1 if any failed.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-bash scripts/setup.sh
-export EVR_PYTHON="$PWD/.deps/venv/bin/python"
-export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp/evr-xdg-$(id -u)}"
-mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
+source scripts/test-env.sh
 
 # oneDNN's names (ONEDNN_MAX_CPU_ISA) and MKL's (MKL_ENABLE_INSTRUCTIONS) for each cap.
 declare -A MKL=([AVX512_CORE]=AVX512 [AVX2]=AVX2 [SSE41]=SSE4_2)
