@@ -140,8 +140,12 @@ fn the_environment_replays_stored_shortest_paths_byte_for_byte() {
 
 #[test]
 fn the_scores_do_not_depend_on_how_episodes_are_split_over_workers() {
-    // One worker perceives the whole vector on the main thread; three perceive blocks of
-    // 1, 2 and 2 episodes on their own threads with one libtorch thread each.
+    // One worker perceives the whole vector on the calling thread; three perceive blocks of
+    // 1, 2 and 2 episodes on their own threads with one libtorch thread each. The calling
+    // thread runs at one thread too: the property is independence of the split, and oneDNN's
+    // reductions differ with the thread count (at the process's count, which tests running
+    // beside this one change, the 7th digit differed under OMP_NUM_THREADS=2).
+    assert!(evr_trainer::device::single_threaded_ops_here());
     let data = fixture();
     let (_, instances) = read_instances(data, Split::Train).unwrap();
     let insts: Vec<_> = instances.iter().take(5).cloned().collect();
