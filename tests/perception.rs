@@ -294,3 +294,59 @@ fn sigkill_and_resume_end_bit_identical() {
     std::fs::remove_dir_all(&reference).ok();
     std::fs::remove_dir_all(&run).ok();
 }
+
+#[test]
+fn early_stopping_ends_patience_epochs_after_the_best_and_keeps_it() {
+    // The fixture config with patience 1 and room for 30 epochs: training ends at the first
+    // epoch that does not beat the best validation score (which epoch that is depends on the
+    // CPU's rounding; the invariants below do not).
+    let cfg_path = tmp("patience.json");
+    let mut cfg: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE_MODEL))
+            .unwrap(),
+    )
+    .unwrap();
+    cfg["training"]["stage1"]["patience"] = serde_json::json!(1);
+    std::fs::write(&cfg_path, cfg.to_string()).unwrap();
+    let out = tmp("patience");
+    let mut args = train_args(
+        fixture(),
+        &out,
+        &[
+            "--train-instances",
+            "4",
+            "--val-instances",
+            "4",
+            "--epochs",
+            "30",
+        ],
+    );
+    let at = args.iter().position(|a| *a == "--config").unwrap();
+    args[at + 1] = s(&cfg_path);
+    let line = last_json(&ok(&args));
+    assert_eq!(line["finished"], true);
+    assert_eq!(
+        line["stopped_early"], true,
+        "30 strictly better epochs: {line}"
+    );
+    let (epochs, best) = (
+        line["epochs"].as_u64().unwrap(),
+        line["best_epoch"].as_u64().unwrap(),
+    );
+    assert_eq!(epochs, best + 1, "{line}");
+    // The val lines: one per epoch run, the last one not the best, the best one marked.
+    let vals: Vec<serde_json::Value> = metric_lines(&out)
+        .into_iter()
+        .filter(|v| v["kind"] == "val")
+        .collect();
+    assert_eq!(vals.len() as u64, epochs);
+    assert_eq!(vals[best as usize - 1]["best"], true);
+    assert_eq!(vals.last().unwrap()["best"], false);
+    let best_score = vals[best as usize - 1]["score"].as_f64().unwrap();
+    assert!(
+        vals.iter()
+            .all(|v| v["score"].as_f64().unwrap() <= best_score)
+    );
+    std::fs::remove_dir_all(&out).ok();
+    std::fs::remove_file(&cfg_path).ok();
+}
