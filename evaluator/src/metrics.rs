@@ -57,9 +57,11 @@ pub struct Scores {
 
 /// Scores `p` against `t`.
 pub fn score(p: &Prediction, t: &Truth) -> Scores {
-    let invisible = p
-        .amodal_mask
-        .invisible_parts(&t.amodal_mask, &t.visible_mask, t.border);
+    // V placed on the canvas, where P and G live.
+    let mut visible = Mask::new(t.amodal_mask.width, t.amodal_mask.height);
+    let b = i64::from(t.border);
+    visible.union_at(&t.visible_mask, b, b);
+    let invisible = p.amodal_mask.invisible_parts(&t.amodal_mask, &visible);
     Scores {
         class_hit: f32::from(u8::from(p.category == t.category)),
         box_iou: p.amodal_box.iou(&t.amodal_box),

@@ -125,57 +125,23 @@ impl Mask {
         ratio(inter, union).unwrap_or(0.0)
     }
 
-    /// The invisible parts of a prediction P = self and a GT amodal mask G (both on the canvas)
-    /// given the GT visible mask V (on the image, placed at (`border`, `border`)): P_occ = P ∖ V
-    /// and O = G ∖ V. Its [`InvisibleParts::iou`] is the paper's AMask-Occ-IoU (SPEC §8).
-    pub fn invisible_parts(&self, gt: &Mask, visible: &Mask, border: u32) -> InvisibleParts {
+    /// The invisible parts of a prediction P = self and a GT amodal mask G given the GT visible
+    /// mask V, all three on the canvas (V placed there with [`Mask::union_at`] or
+    /// `Canvas::place_on_canvas`): P_occ = P ∖ V and O = G ∖ V. Its [`InvisibleParts::iou`] is
+    /// the paper's AMask-Occ-IoU (SPEC §8). Masks of different sizes share no pixel.
+    pub fn invisible_parts(&self, gt: &Mask, visible: &Mask) -> InvisibleParts {
         let mut parts = InvisibleParts::default();
-        if self.width != gt.width || self.height != gt.height {
+        let same = |m: &Mask| m.width == self.width && m.height == self.height;
+        if !same(gt) || !same(visible) {
             return parts;
         }
-        let (w, h) = (self.width as usize, self.height as usize);
-        let (vw, vh, b) = (
-            visible.width as usize,
-            visible.height as usize,
-            border as usize,
-        );
-        for y in 0..h {
-            let row = y * w..(y + 1) * w;
-            let (p, g) = (&self.data[row.clone()], &gt.data[row]);
-            // V's row on the canvas, if this canvas row meets the image.
-            let v = (y >= b && y - b < vh).then(|| &visible.data[(y - b) * vw..(y - b + 1) * vw]);
-            for x in 0..w {
-                let in_v = v.is_some_and(|v| x >= b && x - b < vw && v[x - b] != 0);
-                if in_v {
-                    continue;
-                }
-                let (p, g) = (p[x] != 0, g[x] != 0);
-                parts.inter += u64::from(p && g);
-                parts.union += u64::from(p || g);
-                parts.occluded += u64::from(g);
-            }
+        for ((&p, &g), &v) in self.data.iter().zip(&gt.data).zip(&visible.data) {
+            let (p, g) = (p != 0 && v == 0, g != 0 && v == 0);
+            parts.inter += u64::from(p && g);
+            parts.union += u64::from(p || g);
+            parts.occluded += u64::from(g);
         }
         parts
-    }
-
-    /// O = self ∖ `visible` for an amodal canvas mask and the image's visible mask placed at
-    /// (`border`, `border`): the occluded (or out-of-image) part of the target.
-    pub fn occluded_region(&self, visible: &Mask, border: u32) -> Mask {
-        let mut o = self.clone();
-        for y in 0..visible.height as usize {
-            let row = &visible.data[y * visible.width as usize..(y + 1) * visible.width as usize];
-            let cy = y + border as usize;
-            if cy >= o.height as usize {
-                break;
-            }
-            for (x, &v) in row.iter().enumerate() {
-                let cx = x + border as usize;
-                if v != 0 && cx < o.width as usize {
-                    o.data[cy * o.width as usize + cx] = 0;
-                }
-            }
-        }
-        o
     }
 
     fn inter_union(&self, other: &Mask) -> (u64, u64) {
@@ -376,29 +342,28 @@ mod tests {
         let pred = mask(5, 1, &[1, 0, 1, 0, 1]);
         // P∩G = {0, 2}; P∪G = {0..4}.
         assert!((pred.iou(&gt_a) - 2.0 / 5.0).abs() < 1e-6);
-        let o = gt_a.occluded_region(&gt_v, 0);
-        assert_eq!(o.data, vec![0, 0, 1, 1, 0]);
-        // O = {2, 3}; P_occ = P ∖ V = {2, 4}; ∩ = {2}, ∪ = {2, 3, 4}.
-        let parts = pred.invisible_parts(&gt_a, &gt_v, 0);
+        // O = G ∖ V = {2, 3}; P_occ = P ∖ V = {2, 4}; ∩ = {2}, ∪ = {2, 3, 4}.
+        let parts = pred.invisible_parts(&gt_a, &gt_v);
         assert_eq!((parts.inter, parts.union, parts.occluded), (1, 3, 2));
         assert!((parts.iou().unwrap() - 1.0 / 3.0).abs() < 1e-6);
         assert_eq!(parts.coverage(), Some(0.5));
         // A fully visible target has no occluded region: left out (None).
-        assert_eq!(pred.invisible_parts(&gt_v, &gt_v, 0).iou(), None);
+        assert_eq!(pred.invisible_parts(&gt_v, &gt_v).iou(), None);
         // Empty masks: IoU 0, never NaN.
         let empty = Mask::new(5, 1);
         assert_eq!(empty.iou(&empty), 0.0);
         assert_eq!(empty.iou(&gt_a), 0.0);
-        assert_eq!(empty.invisible_parts(&gt_a, &gt_v, 0).iou(), Some(0.0));
+        assert_eq!(empty.invisible_parts(&gt_a, &gt_v).iou(), Some(0.0));
         // Different sizes never compare equal.
         assert_eq!(Mask::new(4, 1).iou(&gt_a), 0.0);
-        assert_eq!(Mask::new(4, 1).invisible_parts(&gt_a, &gt_v, 0).iou(), None);
+        assert_eq!(Mask::new(4, 1).invisible_parts(&gt_a, &gt_v).iou(), None);
     }
 
     #[test]
-    fn invisible_parts_place_the_visible_mask_on_the_canvas() {
+    fn invisible_parts_of_full_visible_and_exact_predictions() {
         // 2×2 image in a 4×4 canvas (border 1); V = image (1, 1) = canvas (2, 2).
-        let visible = mask(2, 2, &[0, 0, 0, 1]);
+        let mut visible = Mask::new(4, 4);
+        visible.union_at(&mask(2, 2, &[0, 0, 0, 1]), 1, 1);
         let mut gt = Mask::new(4, 4);
         for (x, y) in [(2, 2), (3, 2), (3, 3), (2, 3)] {
             gt.data[y * 4 + x] = 1;
@@ -406,27 +371,22 @@ mod tests {
         // O = G ∖ V = 3 pixels. P = V: nothing invisible predicted.
         let mut p_v = Mask::new(4, 4);
         p_v.data[2 * 4 + 2] = 1;
-        assert_eq!(p_v.invisible_parts(&gt, &visible, 1).iou(), Some(0.0));
+        assert_eq!(p_v.invisible_parts(&gt, &visible).iou(), Some(0.0));
         // The full canvas: |O| / |canvas ∖ V| = 3 / 15; coverage 1.
         let full = Mask {
             width: 4,
             height: 4,
             data: vec![1; 16],
         };
-        let parts = full.invisible_parts(&gt, &visible, 1);
+        let parts = full.invisible_parts(&gt, &visible);
         assert_eq!(parts.iou(), Some(3.0 / 15.0));
         assert_eq!(parts.coverage(), Some(1.0));
-        assert_eq!(gt.invisible_parts(&gt, &visible, 1).iou(), Some(1.0));
+        assert_eq!(gt.invisible_parts(&gt, &visible).iou(), Some(1.0));
     }
 
     #[test]
-    fn occluded_region_on_a_canvas_and_rle_round_trip() {
-        // 2×2 image inside a 4×4 canvas (border 1); the amodal mask covers the whole canvas.
-        let amodal = mask(4, 4, &[1; 16]);
+    fn rle_round_trip() {
         let visible = mask(2, 2, &[1, 0, 0, 1]);
-        let o = amodal.occluded_region(&visible, 1);
-        assert_eq!(o.area(), 14);
-        assert!(!o.get(1, 1) && o.get(2, 1) && o.get(1, 2) && !o.get(2, 2));
         let r = visible.to_rle().unwrap();
         assert_eq!(r.size, [2, 2]);
         assert_eq!(Mask::from_rle(&r).unwrap(), visible);

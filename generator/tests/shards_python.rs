@@ -70,7 +70,7 @@ fn ious_match_pycocotools() {
     let profile = Profile::resolve("fixture", &workspace().join("manifests")).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let m = write_synthetic_dataset(&profile, tmp.path(), 3).unwrap();
-    let border = profile.camera.border;
+    let canvas = evr_generator::canvas::Canvas::of(&profile.camera);
     let mut cases = Vec::new();
     for f in m
         .files
@@ -80,13 +80,12 @@ fn ious_match_pycocotools() {
         let eps: Vec<EpisodeRecord> = read_file(&tmp.path().join(&f.name)).unwrap();
         for e in &eps {
             for i in 0..e.frames.len().saturating_sub(1) {
-                // Amodal masks of consecutive frames, and frame i's occluded region.
+                // Amodal masks of consecutive frames, and frame i + 1's visible mask.
                 let a = Mask::from_rle(&e.amodal_mask[i]).unwrap();
                 let b = Mask::from_rle(&e.amodal_mask[i + 1]).unwrap();
                 let vis = Mask::from_rle(&e.visible_mask[i + 1]).unwrap();
                 // V on the canvas: the invisible parts are what lies outside it.
-                let mut v_canvas = Mask::new(b.width, b.height);
-                v_canvas.union_at(&vis, i64::from(border), i64::from(border));
+                let v_canvas = canvas.place_on_canvas(&vis);
                 let (ba, bb) = (e.amodal_box[i], e.amodal_box[i + 1]);
                 cases.push(serde_json::json!({
                     "a": a.to_rle().unwrap(),
@@ -96,7 +95,7 @@ fn ious_match_pycocotools() {
                     "box_b": bb,
                     "mask_iou": a.iou(&b),
                     "box_iou": ba.iou(&bb),
-                    "occ_iou": a.invisible_parts(&b, &vis, border).iou(),
+                    "occ_iou": a.invisible_parts(&b, &v_canvas).iou(),
                 }));
             }
         }
