@@ -1,9 +1,10 @@
 //! The whole benchmark on one profile (`evr reproduce`): generate → verify → statistics →
 //! stage 1 (PP and SP) → stage 2 (the policy) → rollouts (val, test, train) → stage 3 (AP) →
-//! predictions for Table 1's seven rows and the control AP/PP* → evaluation. Every step is skipped when its outputs
-//! exist (a finished run's `report.json`, a rollout whose manifest names the current policy, a
-//! predictions summary, a verify marker naming the manifest's hash), so a killed run resumes
-//! where it stopped; an unfinished training run is resumed from its last checkpoint.
+//! predictions for Table 1's seven rows and the control AP/PP* → evaluation. Every step is
+//! skipped when its outputs exist (a finished run's `report.json`, a rollout whose manifest
+//! names the current policy, a predictions summary, a verify marker naming the manifest's
+//! hash), so a killed run resumes where it stopped; an unfinished training run is resumed from
+//! its last checkpoint.
 //!
 //! Layout under `OUT` (the dataset directory): `runs/{pp,sp,policy,ap}`, `rollouts/{val,test,
 //! train}`, `predictions/<row>/`, `rows.json` and `results/`.

@@ -300,29 +300,25 @@ fn early_stopping_ends_patience_epochs_after_the_best_and_keeps_it() {
     // The fixture config with patience 1 and room for 30 epochs: training ends at the first
     // epoch that does not beat the best validation score (which epoch that is depends on the
     // CPU's rounding; the invariants below do not).
-    let cfg_path = tmp("patience.json");
-    let mut cfg: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE_MODEL))
-            .unwrap(),
-    )
-    .unwrap();
-    cfg["training"]["stage1"]["patience"] = serde_json::json!(1);
-    std::fs::write(&cfg_path, cfg.to_string()).unwrap();
+    let cfg_path = edited_config(FIXTURE_MODEL, "patience.json", |c| {
+        c["training"]["stage1"]["patience"] = serde_json::json!(1);
+    });
     let out = tmp("patience");
-    let mut args = train_args(
-        fixture(),
-        &out,
-        &[
-            "--train-instances",
-            "4",
-            "--val-instances",
-            "4",
-            "--epochs",
-            "30",
-        ],
+    let args = with_config(
+        train_args(
+            fixture(),
+            &out,
+            &[
+                "--train-instances",
+                "4",
+                "--val-instances",
+                "4",
+                "--epochs",
+                "30",
+            ],
+        ),
+        &cfg_path,
     );
-    let at = args.iter().position(|a| *a == "--config").unwrap();
-    args[at + 1] = s(&cfg_path);
     let line = last_json(&ok(&args));
     assert_eq!(line["finished"], true);
     assert_eq!(

@@ -254,15 +254,11 @@ fn stage_two_updates_change_the_policy_and_resume_exactly_after_sigkill() {
             .map(|v| v["reward"].as_f64().unwrap())
             .collect()
     };
-    let frozen_cfg = tmp("stage2-frozen.json");
-    let mut cfg: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(repo(FIXTURE_POLICY)).unwrap()).unwrap();
-    cfg["training"]["lr"] = serde_json::json!(1e-12);
-    std::fs::write(&frozen_cfg, cfg.to_string()).unwrap();
+    let frozen_cfg = edited_config(FIXTURE_POLICY, "stage2-frozen.json", |c| {
+        c["training"]["lr"] = serde_json::json!(1e-12);
+    });
     let frozen = tmp("stage2-frozen");
-    let mut args = stage2_args(&frozen, &[]);
-    let at = args.iter().position(|a| *a == "--config").unwrap();
-    args[at + 1] = s(&frozen_cfg);
+    let args = with_config(stage2_args(&frozen, &[]), &frozen_cfg);
     ok(&args);
     let (learning, fixed) = (rewards(&reference), rewards(&frozen));
     assert_eq!(learning.len(), fixed.len());

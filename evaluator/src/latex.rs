@@ -270,18 +270,8 @@ pub fn table1_controls(e: &Evaluation) -> String {
         out += "    \\multicolumn{8}{l}{no control: the run lacks the rows they compare} \\\\\n";
     }
     for c in &e.controls {
-        for (j, g) in Group::TABLE.into_iter().enumerate() {
-            let lead = if j == 0 {
-                escape(&c.kind.label()).replace(" - ", " $-$ ")
-            } else {
-                String::new()
-            };
-            out += &format!(
-                "    {lead} & {} & {} \\\\\n",
-                g.name(),
-                ci_cells(&c.cells, g, true)
-            );
-        }
+        let label = escape(&c.kind.label()).replace(" - ", " $-$ ");
+        out += &difference_lines(&label, "", &c.cells);
     }
     out += &format!(
         "    \\bottomrule\n    \\end{{tabular}}\n    \\caption{{Within-model controls (percent): \
@@ -298,21 +288,28 @@ pub fn table1_controls(e: &Evaluation) -> String {
 }
 
 fn pair_lines(p: &PairResult) -> String {
+    let label = format!(
+        "\\multicolumn{{2}}{{l}}{{{} $-$ {}}}",
+        p.a.name(),
+        p.b.name()
+    );
+    difference_lines(&label, "\\multicolumn{2}{l}{}", &p.cells)
+}
+
+/// One line per Table 1 group of a signed difference: `first` leads the first line, `rest` the
+/// others.
+fn difference_lines(
+    first: &str,
+    rest: &str,
+    cells: &std::collections::BTreeMap<(Metric, Group), crate::bootstrap::Estimate>,
+) -> String {
     let mut out = String::new();
     for (j, g) in Group::TABLE.into_iter().enumerate() {
-        let lead = if j == 0 {
-            format!(
-                "\\multicolumn{{2}}{{l}}{{{} $-$ {}}}",
-                p.a.name(),
-                p.b.name()
-            )
-        } else {
-            "\\multicolumn{2}{l}{}".into()
-        };
+        let lead = if j == 0 { first } else { rest };
         out += &format!(
             "    {lead} & {} & {} \\\\\n",
             g.name(),
-            ci_cells(&p.cells, g, true)
+            ci_cells(cells, g, true)
         );
     }
     out

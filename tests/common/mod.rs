@@ -120,6 +120,31 @@ pub fn kill_resume_and_compare(args: &[&str], run: &Path, reference: &Path) {
     );
 }
 
+/// A copy of the config at `config` (repository-relative) with `edit` applied, written to
+/// [`tmp`]`(name)`: a fixture config with one setting changed.
+pub fn edited_config(
+    config: &str,
+    name: &str,
+    edit: impl FnOnce(&mut serde_json::Value),
+) -> PathBuf {
+    let path = tmp(name);
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(config)).unwrap();
+    let mut cfg: serde_json::Value = serde_json::from_str(&text).unwrap();
+    edit(&mut cfg);
+    std::fs::write(&path, cfg.to_string()).unwrap();
+    path
+}
+
+/// `args` with the value after `--config` replaced by `config`.
+pub fn with_config<'a>(mut args: Vec<&'a str>, config: &'a Path) -> Vec<&'a str> {
+    let at = args
+        .iter()
+        .position(|a| *a == "--config")
+        .expect("a --config argument");
+    args[at + 1] = s(config);
+    args
+}
+
 /// The libtorch thread count the training tests pass to `evr`: `EVR_TEST_THREADS` (set by
 /// `scripts/test-portability.sh`), else 2.
 pub fn threads() -> &'static str {

@@ -625,8 +625,6 @@ fn run(
     })
 }
 
-/// The leave-one-out baseline b[n][t] of returns `g` [n][t] whose rows come in groups of `k`
-/// samples of one instance: the mean of the group's other rows at each step.
 /// REINFORCE's loss for one update: −Σ_t,n A[t][n] log π(a[t][n]) / N, minus `entropy_coef`
 /// times the mean entropy. `logp` and `adv` are [T, N] (the advantage a constant).
 fn policy_loss(logp: &Tensor, adv: &Tensor, entropy: &Tensor, entropy_coef: f64) -> Tensor {
@@ -635,6 +633,8 @@ fn policy_loss(logp: &Tensor, adv: &Tensor, entropy: &Tensor, entropy_coef: f64)
     pg - entropy * entropy_coef
 }
 
+/// The leave-one-out baseline b[n][t] of returns `g` [n][t] whose rows come in groups of `k`
+/// samples of one instance: the mean of the group's other rows at each step.
 fn leave_one_out(g: &[Vec<f64>], k: usize) -> Vec<Vec<f64>> {
     let k = k.max(2);
     g.iter()
@@ -730,8 +730,9 @@ mod tests {
 
     /// The update's direction, on the real policy net and optimiser: with a positive advantage
     /// for one action and negative for the others, every small RMSProp step on [`policy_loss`]
-    /// raises that action's probability. This holds on any CPU (a first-order property), where "30 updates raise the fixture's sampled reward" does not: under SSE4.1 at
-    /// one thread the learned fixture policy ended below a frozen one.
+    /// raises that action's probability. This holds on any CPU (a first-order property), where
+    /// "30 updates raise the fixture's sampled reward" does not: under SSE4.1 at one thread the
+    /// learned fixture policy ended below a frozen one.
     #[test]
     fn an_update_raises_the_probability_of_actions_with_positive_advantage() {
         let cfg = PolicyConfig::load(
@@ -763,11 +764,10 @@ mod tests {
             let st = net.init_state(n, Device::Cpu);
             // BatchNorm on its running statistics, so the function stepped is the one measured.
             let (logits, _) = net.step(&obs, &st, false).unwrap();
-            let logp_all = logits.log_softmax(-1, Kind::Float);
-            // Every action taken once per episode: +1 for `good`, −1/5 for the others, so the
-            // advantages sum to 0 as after a baseline (then d/dlogit_a = A_a exactly).
-            let actions = Tensor::arange(ACTIONS, (Kind::Int64, Device::Cpu));
-            let logp = logp_all.index_select(1, &actions).transpose(0, 1);
+            // Every action taken once per episode ([actions, episodes], as [T, N]): +1 for
+            // `good`, −1/5 for the others, so the advantages sum to 0 as after a baseline (then
+            // d/dlogit_a = A_a exactly).
+            let logp = logits.log_softmax(-1, Kind::Float).transpose(0, 1);
             let adv = Tensor::from_slice(
                 &(0..ACTIONS)
                     .map(|a| {
@@ -781,8 +781,7 @@ mod tests {
             )
             .view([ACTIONS, 1])
             .expand([ACTIONS, n], false);
-            let entropy = -(logp_all.exp() * &logp_all).sum_dim_intlist(-1, false, Kind::Float);
-            let loss = policy_loss(&logp, &adv, &entropy.mean(Kind::Float), 0.0);
+            let loss = policy_loss(&logp, &adv, &Tensor::from(0.0f32), 0.0);
             rms.zero_grad();
             loss.backward();
             rms.clip_grad_norm(cfg.training.grad_clip_norm);
