@@ -558,3 +558,26 @@ fn the_fixture_regenerates_to_the_recorded_bytes() {
         differ.join("\n")
     );
 }
+
+/// The `quick` profile (the README demo) regenerates to the `dataset.json` recorded in
+/// docs/generate.md on the developers' box; that manifest holds every file's sha256.
+#[test]
+fn the_quick_profile_regenerates_to_the_recorded_manifest() {
+    use evr_generator::shards::manifest::sha256_file;
+    let d = tmp("quick");
+    ok(&[
+        "generate",
+        "--profile",
+        "quick",
+        "--out",
+        d.to_str().unwrap(),
+        "--workers",
+        "2",
+    ]);
+    let got = sha256_file(&d.join("dataset.json")).unwrap();
+    assert_eq!(
+        got, "07231699c95a31cdb88858eb45f4ea692e732beb94a10c7105a2d7e2894a0e55",
+        "quick's dataset.json differs from docs/generate.md (see there what can differ by CPU)"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}
