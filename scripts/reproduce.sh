@@ -9,3 +9,5 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp/evr-xdg-$(id -u)}"
 mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
 bash scripts/setup.sh
 cargo run --release --locked -- reproduce --profile "$PROFILE" --out "data/$PROFILE"
+# Table 1 as a PDF and a picture (pdflatex + pdftoppm, installed by setup.sh).
+bash scripts/table-picture.sh "data/$PROFILE/results" "data/$PROFILE/results/table1.png"

@@ -27,6 +27,8 @@ APT_PACKAGES=(
   fonts-dejavu-core                              # the figures' text (plotters, ab_glyph)
   librsvg2-bin                                   # rsvg-convert: the figures' SVG → PDF
   texlive-latex-base texlive-latex-recommended texlive-latex-extra  # booktabs, multirow
+  poppler-utils                                  # pdftoppm: table1.pdf → the README's picture
+  chromium                                       # headless browser test of `evr browse`'s site
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
@@ -80,13 +82,13 @@ fi
 
 # ---------------------------------------------------------------- Python venv (interop tests)
 CURRENT_STEP="python venv"
-PY_PACKAGES=(pyarrow pycocotools numpy pillow pandas)
+PY_PACKAGES=(pyarrow pycocotools numpy pillow pandas datasets safetensors playwright)
 VENV="$DEPS/venv"
 if [ ! -x "$VENV/bin/python" ]; then
   step "creating .deps/venv"
   python3 -m venv "$VENV"
 fi
-if ! "$VENV/bin/python" -c "import pyarrow, pycocotools, numpy, PIL, pandas" 2>/dev/null; then
+if ! "$VENV/bin/python" -c "import pyarrow, pycocotools, numpy, PIL, pandas, datasets, safetensors, playwright" 2>/dev/null; then
   step "installing Python packages: ${PY_PACKAGES[*]}"
   "$VENV/bin/python" -m pip install -q "${PY_PACKAGES[@]}"
 else

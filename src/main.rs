@@ -47,7 +47,12 @@ enum Command {
     Rollout(commands::rollout::Args),
     /// Run a trained perception model over a split and write its predictions table.
     Predict(commands::predict::Args),
+    /// Score predictions tables against the ground truth: Table 1, the controls, the figures.
     Eval(commands::eval::Args),
+    /// Write a dataset's card (README.md in the Hugging Face dataset-card form) from its manifest.
+    Card(commands::card::Args),
+    /// A static site to look at a dataset's instances, paths and (with --run) each model's predictions.
+    Browse(commands::browse::Args),
     /// The whole benchmark on a profile: generate, train (stages 1–3), roll out, predict, Table 1.
     Reproduce(commands::reproduce::Args),
     /// Benchmarks (last output line is one JSON object).
@@ -80,6 +85,8 @@ fn main() {
         Command::Rollout(a) => commands::rollout::run(a),
         Command::Predict(a) => commands::predict::run(a),
         Command::Eval(a) => commands::eval::run(a),
+        Command::Card(a) => commands::card::run(a),
+        Command::Browse(a) => commands::browse::run(a, &manifests),
         Command::Reproduce(a) => commands::reproduce::run(a, &manifests),
     };
     if let Err(e) = result {

@@ -143,13 +143,12 @@ pub fn reproduce(
         ));
     }
 
-    let s = Step::begin(3, "dataset statistics");
-    let stats = data.join("stats");
-    if stats.is_dir() {
+    let s = Step::begin(3, "dataset card and statistics");
+    let card = data.join(evr_evaluator::card::CARD_FILE);
+    if card.is_file() && data.join(evr_evaluator::card::STATS_DIR).is_dir() {
         s.done("kept");
     } else {
-        let c = evr_evaluator::dataset_stats::read(data)?;
-        evr_evaluator::dataset_stats::write_report(&c, &stats)?;
+        evr_evaluator::card::write(data)?;
         s.done("written");
     }
 
@@ -243,6 +242,7 @@ pub fn reproduce(
                 renderer: o.renderer.clone(),
                 instances: None,
             })?;
+            evr_evaluator::card::write(&o.rollout_dir(split))?;
             made.push(split.name());
         }
     }

@@ -318,9 +318,9 @@ fn doctor_mask(dir: &Path, name: &str) {
     m.save_dir(dir).unwrap();
 }
 
-#[test]
-fn python_reads_the_generated_dataset() {
-    let r = reference();
+/// Runs `tests/python/<script> <dir>` with the project's Python, asserts success, returns
+/// stdout.
+fn python(script: &str, dir: &Path) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let py = std::env::var_os("EVR_PYTHON")
         .map(PathBuf::from)
@@ -331,15 +331,54 @@ fn python_reads_the_generated_dataset() {
         py.display()
     );
     let o = Command::new(&py)
-        .arg(root.join("tests/python/read_shards.py"))
-        .arg(r)
+        .arg(root.join("tests/python").join(script))
+        .arg(dir)
         .output()
         .unwrap();
     assert!(
         o.status.success(),
-        "read_shards.py: {}{}",
+        "{script}: {}{}",
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn python_reads_the_generated_dataset() {
+    python("read_shards.py", reference());
+}
+
+/// The card `evr generate` writes is what `datasets` needs: `load_dataset(DIR, "episodes")`
+/// gives the three splits with the manifest's row counts and frames as images, the YAML
+/// features are the Parquet files' own; `evr card` rewrites the same bytes.
+#[test]
+fn the_dataset_card_loads_with_hugging_face_datasets() {
+    let r = reference();
+    let card = std::fs::read(r.join("README.md")).expect("evr generate writes README.md");
+    assert!(r.join("stats/figure3.png").is_file(), "the card's figure");
+    let text = String::from_utf8(card.clone()).unwrap();
+    assert!(text.starts_with("---\npretty_name:") && text.contains("arXiv:1904.04404"));
+    let out = python("load_card.py", r);
+    let got: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    let m = evr_generator::shards::manifest::Manifest::load_dir(r).unwrap();
+    let rows = |table: &str, split: &str| -> u64 {
+        m.files
+            .iter()
+            .filter(|f| f.table.name() == table && f.split.name() == split)
+            .map(|f| f.rows)
+            .sum()
+    };
+    assert_eq!(got["train"], rows("episodes", "train"));
+    assert_eq!(got["validation"], rows("episodes", "val"));
+    assert_eq!(got["test"], rows("episodes", "test"));
+    assert_eq!(got["instances_test"], rows("instances", "test"));
+    assert!(rows("episodes", "test") > 0);
+    ok(&["card", r.to_str().unwrap()]);
+    assert_eq!(
+        std::fs::read(r.join("README.md")).unwrap(),
+        card,
+        "the card is deterministic"
     );
 }
 
@@ -543,10 +582,11 @@ fn the_fixture_regenerates_to_the_recorded_bytes() {
         }
     }
     assert!(n > 5, "only {n} recorded files");
-    // Instance tables hold the poses, visibility and difficulty; episode tables the pixels.
-    let pixels_only = differ
-        .iter()
-        .all(|d| d.starts_with("episodes-") || d.starts_with("dataset.json"));
+    // Instance tables hold the poses, visibility and difficulty; episode tables the pixels
+    // (the manifest and the card list the episode files' sizes).
+    let pixels_only = differ.iter().all(|d| {
+        d.starts_with("episodes-") || d.starts_with("dataset.json") || d.starts_with("README.md")
+    });
     assert!(
         differ.is_empty(),
         "the fixture's bytes differ from tests/fixture.sha256{}:\n{}",

@@ -2,6 +2,9 @@
 //! seven rows of finite numbers, and a second run skips every step.
 mod common;
 use common::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 #[test]
 fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
@@ -102,7 +105,138 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
             "step {k} not skipped:\n{log}"
         );
     }
+
+    // `evr browse` of this run's dataset and predictions, looked at in headless Chromium.
+    check_browse(&out, names.len());
     std::fs::remove_dir_all(&out).ok();
+}
+
+/// `evr browse OUT --run OUT`: the summary line counts what the fixture holds, a second run
+/// writes the same bytes, a selection writes only its pages, an unknown id is an error naming
+/// it; then `tests/python/browse_site.py` drives the site in headless Chromium (index counts,
+/// filters and the #hash, sorting, an instance page's frames, predictions and overlay toggles,
+/// the run page, no console errors or failed requests) and saves two screenshots.
+fn check_browse(out: &Path, table1_rows: usize) {
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dataset.json")).unwrap()).unwrap();
+    let instances: u64 = manifest["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["table"] == "instances")
+        .map(|f| f["rows"].as_u64().unwrap())
+        .sum();
+    assert!(instances > 0);
+    let site = tmp("browse-site");
+    let args = ["browse", s(out), "--run", s(out), "--out", s(&site)];
+    let line = last_json(&ok(&args));
+    assert_eq!(line["instances"], instances, "{line}");
+    assert_eq!(line["dataset_instances"], instances, "{line}");
+    assert_eq!(
+        line["rows"].as_array().unwrap().len(),
+        table1_rows,
+        "{line}"
+    );
+    // One page per instance, the index and the run page.
+    assert_eq!(line["pages"], instances + 2, "{line}");
+    assert!(line["images"].as_u64().unwrap() > instances, "{line}");
+    assert!(site.join("index.html").is_file());
+    // Deterministic: the same inputs give the same files, byte for byte.
+    let again = tmp("browse-again");
+    let args2 = ["browse", s(out), "--run", s(out), "--out", s(&again)];
+    let line2 = last_json(&ok(&args2));
+    assert_eq!(line2["bytes"], line["bytes"]);
+    let (a, b) = (tree(&site), tree(&again));
+    assert_eq!(a.len() as u64, line["files"].as_u64().unwrap());
+    assert!(a == b, "a second `evr browse` wrote other files or bytes");
+    std::fs::remove_dir_all(&again).ok();
+    // Only what is asked: the first instance of the test split.
+    let part = tmp("browse-part");
+    let args3 = [
+        "browse",
+        s(out),
+        "--out",
+        s(&part),
+        "--split",
+        "test",
+        "--instances",
+        "1",
+    ];
+    let line3 = last_json(&ok(&args3));
+    assert_eq!(
+        (line3["instances"].as_u64(), line3["pages"].as_u64()),
+        (Some(1), Some(2))
+    );
+    assert_eq!(std::fs::read_dir(part.join("inst")).unwrap().count(), 1);
+    std::fs::remove_dir_all(&part).ok();
+    let o = evr()
+        .args([
+            "browse",
+            s(out),
+            "--out",
+            s(&part),
+            "--ids",
+            "test/house-9999/bed/00",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--ids: test/house-9999/bed/00 not in"),
+        "{err}"
+    );
+    assert!(!part.join("index.html").exists());
+
+    let py = std::env::var_os("EVR_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".deps/venv/bin/python"));
+    assert!(
+        py.exists(),
+        "no Python at {} — run scripts/setup.sh",
+        py.display()
+    );
+    let shots = tmp("browse-shots");
+    let o = Command::new(&py)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/browse_site.py"))
+        .args([s(&site), s(out), s(&shots)])
+        .args([
+            "--instances",
+            &instances.to_string(),
+            "--rows",
+            &table1_rows.to_string(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "browse_site.py:\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for f in ["browse-index.png", "browse-instance.png"] {
+        assert!(shots.join(f).is_file(), "no screenshot {f}");
+    }
+    std::fs::remove_dir_all(&site).ok();
+    std::fs::remove_dir_all(&shots).ok();
+}
+
+/// Every file under `root` with its bytes, by path relative to `root`.
+fn tree(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut todo = vec![root.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                let rel = p.strip_prefix(root).unwrap().to_path_buf();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
 }
 
 /// Counts the numbers under `v`, asserting each is finite.

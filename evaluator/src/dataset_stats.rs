@@ -1,5 +1,5 @@
 //! Statistics of a dataset's instance tables: instances per split, category and difficulty (the
-//! paper's appendix table and Figure 3), the hard fractions SPEC §4 aims at, and the
+//! paper's appendix table and Figure 3), the hard fractions spec §4 aims at, and the
 //! visibility histogram.
 use crate::error::Result;
 use evr_generator::categories::Category;
@@ -14,9 +14,9 @@ use std::path::Path;
 /// Visibility histogram bins: [0, 0.1), …, [0.9, 1.0].
 pub const VIS_BINS: usize = 10;
 
-/// SPEC §4's balance target: hard fraction per split.
+/// spec §4's balance target: hard fraction per split.
 pub const HARD_SPLIT_RANGE: (f64, f64) = (0.40, 0.60);
-/// SPEC §4's balance target: minimum hard fraction per category (in every split).
+/// spec §4's balance target: minimum hard fraction per category (in every split).
 pub const HARD_CATEGORY_MIN: f64 = 0.25;
 
 /// Counts of one split.
@@ -79,7 +79,7 @@ pub fn add(s: &mut DatasetStats, r: &InstanceRecord) {
     split.visibility[bin] += 1;
 }
 
-/// Where the data misses SPEC §4's balance target, one line each (empty when it meets it).
+/// Where the data misses spec §4's balance target, one line each (empty when it meets it).
 pub fn balance_violations(s: &DatasetStats) -> Vec<String> {
     let mut v = Vec::new();
     for (split, st) in s {

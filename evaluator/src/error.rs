@@ -33,6 +33,10 @@ pub enum Error {
     /// The step asked for lies outside the episodes.
     #[error("--step {step}: the dataset's episodes have steps 0..={last}")]
     Step { step: u32, last: u32 },
+    /// A selection of `evr browse` (`--split`, `--instances`, `--ids`) that selects nothing or
+    /// names what is not there.
+    #[error("{option}: {message}")]
+    Selection { option: String, message: String },
     /// An output file could not be written.
     #[error("{}: {message}", path.display())]
     Output { path: PathBuf, message: String },

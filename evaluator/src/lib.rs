@@ -1,4 +1,4 @@
-//! EVR evaluation: the paper's metrics (SPEC §8) on predictions, tables and figures, and the
+//! EVR evaluation: the paper's metrics (spec §8) on predictions, tables and figures, and the
 //! dataset statistics (appendix table, Figure 3).
 //!
 //! Table 1 flows `predictions` (a predictions table against the dataset's frame-0 truth, via
@@ -6,6 +6,8 @@
 //! → `latex` and `results` (the files); `run` reads `rows.json` and drives it (`evr eval`).
 
 pub mod bootstrap;
+pub mod browse;
+pub mod card;
 pub mod dataset_stats;
 pub mod error;
 pub mod figures;

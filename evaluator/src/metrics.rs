@@ -1,4 +1,4 @@
-//! The paper's per-prediction metrics (SPEC §8) on one frame: classification hit, amodal box
+//! The paper's per-prediction metrics (spec §8) on one frame: classification hit, amodal box
 //! IoU, amodal mask IoU and the IoU of the invisible parts. The pixel counts themselves are the
 //! generator's ([`PixelBox::iou`], [`Mask::iou`], [`Mask::invisible_parts`]); this module only
 //! says which masks meet which.
@@ -118,7 +118,7 @@ mod tests {
         assert_eq!(score(&wrong, &t).class_hit, 0.0);
     }
 
-    /// SPEC §8's cases: a full canvas scores |O| / |canvas ∖ V| (the earlier formula gave it 1),
+    /// spec §8's cases: a full canvas scores |O| / |canvas ∖ V| (the earlier formula gave it 1),
     /// a prediction equal to G scores 1, one equal to V scores 0.
     #[test]
     fn occ_iou_punishes_over_prediction() {

@@ -1,4 +1,4 @@
-//! The paper's result figures (SPEC §8) from an evaluation: metrics per step on hard samples
+//! The paper's result figures (spec §8) from an evaluation: metrics per step on hard samples
 //! (Figure 6, `fig:step_perf`), the relative improvement per category over PP/PP (Figure 7,
 //! `fig:amask_barchart`), the action distributions at steps 1/3/5/7/10 (`fig:action_dist`) and
 //! the distance to the target per step (`fig:step_vis_dist`). Each figure is drawn once per

@@ -1,6 +1,6 @@
 //! A predictions table (`evr predict`'s output) against the dataset's ground truth: one
 //! [`Scores`] per (instance, path, step). The truth of every prediction is frame 0's target
-//! (SPEC §8), read from frame 0 of the instance's shortest-path episode 0 by column projection
+//! (spec §8), read from frame 0 of the instance's shortest-path episode 0 by column projection
 //! (only the two mask columns, never the frames).
 use crate::error::{Error, Result};
 use crate::metrics::{Prediction, Scores, Truth, score};

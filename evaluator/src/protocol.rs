@@ -1,4 +1,4 @@
-//! The paper's Table 1 protocol (SPEC §8): named rows (training / test paths), each a scored
+//! The paper's Table 1 protocol (spec §8): named rows (training / test paths), each a scored
 //! predictions table; an instance's score at step t is the mean over its episodes in the table
 //! (RP: its random paths), a row's value is the mean over instances, for all / easy / hard and
 //! per category, with bootstrap intervals over instances and paired differences between rows.

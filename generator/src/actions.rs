@@ -1,4 +1,4 @@
-//! The agent's six actions (SPEC §3): four translations in the agent's frame and two turns.
+//! The agent's six actions (spec §3): four translations in the agent's frame and two turns.
 use serde::{Deserialize, Serialize};
 
 /// One primitive action; the discriminant is the action index used in shards and by the policy.

@@ -1,4 +1,4 @@
-//! The image ↔ amodal-canvas geometry (SPEC §3): the canvas is the image with `border` extra
+//! The image ↔ amodal-canvas geometry (spec §3): the canvas is the image with `border` extra
 //! pixels on every side, so canvas pixel (u, v) is image pixel (u − border, v − border). Every
 //! conversion between the two goes through [`Canvas`], never through a hand-added offset.
 use crate::bbox::PixelBox;

@@ -1,4 +1,4 @@
-//! Dataset generation (SPEC §4–§6): spawn plans per house, the exact quota allocation, episodes
+//! Dataset generation (spec §4–§6): spawn plans per house, the exact quota allocation, episodes
 //! rendered frame by frame, and Parquet shards written group by group.
 //!
 //! Layout of an output folder:

@@ -128,7 +128,7 @@ impl Mask {
     /// The invisible parts of a prediction P = self and a GT amodal mask G given the GT visible
     /// mask V, all three on the canvas (V placed there with [`Mask::union_at`] or
     /// `Canvas::place_on_canvas`): P_occ = P ∖ V and O = G ∖ V. Its [`InvisibleParts::iou`] is
-    /// the paper's AMask-Occ-IoU (SPEC §8). Masks of different sizes share no pixel.
+    /// the paper's AMask-Occ-IoU (spec §8). Masks of different sizes share no pixel.
     pub fn invisible_parts(&self, gt: &Mask, visible: &Mask) -> InvisibleParts {
         let mut parts = InvisibleParts::default();
         let same = |m: &Mask| m.width == self.width && m.height == self.height;
@@ -213,7 +213,7 @@ impl InvisibleParts {
     }
 
     /// |P ∩ O| / |O|: the share of occluded pixels covered. Not an IoU (a full-canvas prediction
-    /// scores 1); SPEC §8's earlier formula for AMask-Occ-IoU reduced to it.
+    /// scores 1); spec §8's earlier formula for AMask-Occ-IoU reduced to it.
     pub fn coverage(&self) -> Option<f32> {
         (self.occluded > 0).then(|| self.inter as f32 / self.occluded as f32)
     }

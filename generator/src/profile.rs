@@ -65,7 +65,7 @@ pub struct NavConfig {
     pub steps: usize,
 }
 
-/// Spawn sampling settings (SPEC §4).
+/// Spawn sampling settings (spec §4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpawnConfig {
@@ -89,7 +89,7 @@ pub enum ImageFormat {
     Png,
 }
 
-/// Shard layout settings (SPEC §6).
+/// Shard layout settings (spec §6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShardConfig {

@@ -1,4 +1,4 @@
-//! Spawn sampling (SPEC §4): agent poses 3–6 m from a target, facing it with an offset that
+//! Spawn sampling (spec §4): agent poses 3–6 m from a target, facing it with an offset that
 //! keeps it in view, visibility (visible px / amodal px, from real renders) ≥ 0.2, a reachable
 //! goal set whose last frame sees the target; at most 6 per category per house, half of them
 //! hard (visibility < 0.5) where the house allows.

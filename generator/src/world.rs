@@ -19,7 +19,7 @@ pub fn generate_house(p: &Profile, id: &str) -> Result<HouseSpec> {
     HouseSpec::generate(p.seed, id, &|h| nav::check_house(h, radius, cell, goal))
 }
 
-/// The random stream of the `k`-th random path of an instance (SPEC §5).
+/// The random stream of the `k`-th random path of an instance (spec §5).
 pub fn random_path_rng(p: &Profile, instance_id: &str, k: u32) -> Rng {
     Rng::derived(p.seed, &format!("random/{instance_id}"), k as u64)
 }
@@ -88,7 +88,7 @@ impl World {
             })
     }
 
-    /// The goal set of a target (SPEC §5, `docs/world.md`): near its footprint, facing it, with
+    /// The goal set of a target (spec §5, `docs/world.md`): near its footprint, facing it, with
     /// no wall between the camera and its centre.
     pub fn goal(&self, object_id: u32) -> Result<Goal> {
         let o = self.object(object_id)?;
@@ -132,7 +132,7 @@ impl World {
     }
 
     /// Executes a path from `start` as a T-step episode: a shorter path is padded with
-    /// alternating turns (SPEC §5), a longer one cut at T.
+    /// alternating turns (spec §5), a longer one cut at T.
     pub fn trajectory(&self, start: Pose, actions: &[Action]) -> Trajectory {
         let t = self.nav.steps;
         self.execute(start, &nav::pad_path(&actions[..t.min(actions.len())], t))

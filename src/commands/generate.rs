@@ -108,6 +108,10 @@ pub fn generate(a: &Args, manifests: &Path) -> Result<GenerateReport> {
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let r = generate(&a, manifests)?;
+    // A shard's part has no dataset.json yet: `evr merge` writes the card.
+    if a.shard.is_none() && !a.plan_only {
+        evr_evaluator::card::write(&a.out)?;
+    }
     println!("{}", serde_json::to_string(&r)?);
     Ok(())
 }

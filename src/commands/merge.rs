@@ -12,6 +12,7 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(a: Args) -> Result<()> {
     let m = evr_generator::dataset::merge(&a.dir)?;
+    evr_evaluator::card::write(&a.dir)?;
     println!(
         "merged {} files into {}",
         m.files.len(),

@@ -1,5 +1,7 @@
 //! One module per subcommand.
 pub mod bench;
+pub mod browse;
+pub mod card;
 pub mod eval;
 pub mod generate;
 pub mod house;

@@ -40,6 +40,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let split = Split::from_name(&a.split)
         .with_context(|| format!("--split {}: want train, val or test", a.split))?;
+    let out = a.out.clone();
     let report = rollout(&RolloutOptions {
         policy: a.policy,
         data: a.data,
@@ -51,6 +52,7 @@ pub fn run(a: Args) -> Result<()> {
         renderer: a.render.options()?,
         instances: a.instances,
     })?;
+    evr_evaluator::card::write(&out)?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }

@@ -1,5 +1,5 @@
 //! `evr stats`: a dataset's instances per split, category and difficulty (the appendix table),
-//! hard fractions against SPEC §4's balance target, the visibility histogram, and Figure 3.
+//! hard fractions against spec §4's balance target, the visibility histogram, and Figure 3.
 use anyhow::Result;
 use evr_evaluator::dataset_stats;
 use std::path::PathBuf;

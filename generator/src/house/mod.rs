@@ -1,4 +1,4 @@
-//! Procedural houses (SPEC §2): a pure function of (profile seed, house index).
+//! Procedural houses (spec §2): a pure function of (profile seed, house index).
 //!
 //! Stages, ProcTHOR-style: room programme → floorplan by recursive subdivision → doorways along
 //! a spanning tree of room adjacencies (every room reachable) → furniture per room type from

@@ -1,4 +1,4 @@
-//! Navigation (SPEC §3, §5): the occupancy grid with the agent's radius, collision-checked
+//! Navigation (spec §3, §5): the occupancy grid with the agent's radius, collision-checked
 //! actions, shortest paths to the goal set and random paths.
 mod grid;
 mod path;

@@ -9,7 +9,7 @@ use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
 use std::sync::Arc;
 
-/// The goal set of SPEC §5: poses within `radius` of the target's floor footprint whose
+/// The goal set of spec §5: poses within `radius` of the target's floor footprint whose
 /// horizontal field of view contains the target's centre, with no wall on the floor segment
 /// from the camera to that centre (`docs/world.md`).
 ///
@@ -297,7 +297,7 @@ fn astar(
     Err(PlanError::Unreachable)
 }
 
-/// Pads a path shorter than `steps` with alternating turn-left / turn-right (SPEC §5).
+/// Pads a path shorter than `steps` with alternating turn-left / turn-right (spec §5).
 pub fn pad_path(actions: &[Action], steps: usize) -> Vec<Action> {
     let mut v = actions.to_vec();
     let mut left = true;

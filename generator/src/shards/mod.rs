@@ -1,4 +1,4 @@
-//! The dataset storage layer (SPEC §6): COCO RLE masks ([`rle`]), frame codecs ([`codec`]), the
+//! The dataset storage layer (spec §6): COCO RLE masks ([`rle`]), frame codecs ([`codec`]), the
 //! table schemas ([`schema`]), a streaming Parquet writer ([`write`](mod@write)) and reader
 //! ([`read`]), the `dataset.json` manifest ([`manifest`]) and row invariants ([`verify`]). The
 //! format is documented for users in `docs/dataset-format.md`.

@@ -29,11 +29,12 @@ pub const EVR_METADATA_KEY: &str = "evr";
 
 use super::manifest::TableKind;
 
+pub mod columns;
 mod predictions;
 pub use crate::bbox::PixelBox;
 pub use predictions::PredictionRecord;
 
-/// Instance difficulty (SPEC §4): hard when visibility < `spawn.hard_below`.
+/// Instance difficulty (spec §4): hard when visibility < `spawn.hard_below`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Difficulty {
     /// Visibility ≥ hard_below.
@@ -68,7 +69,7 @@ impl Difficulty {
     }
 }
 
-/// Which trajectory an episode follows (SPEC §5).
+/// Which trajectory an episode follows (spec §5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PathKind {
     /// Shortest path to the goal set, padded with turn-left/turn-right.
@@ -938,6 +939,81 @@ pub fn hf_metadata<T: Table>() -> String {
     )
 }
 
+/// The table's features in the YAML form of a dataset card's `dataset_info.features` (what
+/// `datasets.Features._to_yaml_list` writes for [`hf_metadata`]'s features), as lines indented
+/// by `indent` spaces.
+pub fn hf_yaml_features<T: Table>(indent: usize) -> String {
+    let pad = " ".repeat(indent);
+    T::schema()
+        .fields()
+        .iter()
+        .flat_map(|f| yaml_field(f.name(), f.data_type()))
+        .map(|l| format!("{pad}{l}\n"))
+        .collect()
+}
+
+fn yaml_dtype(dt: &DataType) -> Option<String> {
+    Some(
+        match dt {
+            DataType::Utf8 => "string",
+            DataType::Binary => "binary",
+            DataType::Boolean => "bool",
+            DataType::UInt8 => "uint8",
+            DataType::UInt32 => "uint32",
+            DataType::Int32 => "int32",
+            DataType::Float32 => "float32",
+            DataType::Struct(_) | DataType::List(_) | DataType::FixedSizeList(..) => return None,
+            other => return Some(other.to_string().to_lowercase()),
+        }
+        .to_string(),
+    )
+}
+
+fn yaml_field(name: &str, dt: &DataType) -> Vec<String> {
+    let mut v = vec![format!("- name: {name}")];
+    v.extend(yaml_body(name, dt).into_iter().map(|l| format!("  {l}")));
+    v
+}
+
+// The mapping of one feature, simplified as `datasets` does: `list: <dtype>` for a list of
+// values, the struct's fields directly under `list:` for a list of structs.
+fn yaml_body(name: &str, dt: &DataType) -> Vec<String> {
+    if name == "frames" {
+        return vec!["list: image".into()];
+    }
+    if let Some(d) = yaml_dtype(dt) {
+        return vec![format!("dtype: {d}")];
+    }
+    let fields = |fs: &Fields| -> Vec<String> {
+        fs.iter()
+            .flat_map(|f| yaml_field(f.name(), f.data_type()))
+            .collect()
+    };
+    let list = |item: &DataType| -> Vec<String> {
+        match (yaml_dtype(item), item) {
+            (Some(d), _) => vec![format!("list: {d}")],
+            (None, DataType::Struct(fs)) => std::iter::once("list:".to_string())
+                .chain(fields(fs))
+                .collect(),
+            (None, other) => std::iter::once("list:".to_string())
+                .chain(yaml_body("", other).into_iter().map(|l| format!("  {l}")))
+                .collect(),
+        }
+    };
+    match dt {
+        DataType::Struct(fs) => std::iter::once("struct:".to_string())
+            .chain(fields(fs))
+            .collect(),
+        DataType::List(item) => list(item.data_type()),
+        DataType::FixedSizeList(item, n) => {
+            let mut v = list(item.data_type());
+            v.push(format!("length: {n}"));
+            v
+        }
+        _ => unreachable!("yaml_dtype covers every other type"),
+    }
+}
+
 /// The `evr` metadata value for a table.
 pub fn evr_metadata<T: Table>() -> String {
     serde_json::json!({
@@ -968,6 +1044,28 @@ mod tests {
         assert_eq!(v["info"]["features"]["label"]["dtype"], "uint8");
         let e: serde_json::Value = serde_json::from_str(&evr_metadata::<InstanceRecord>()).unwrap();
         assert_eq!(e["schema_version"], SCHEMA_VERSION);
+    }
+
+    #[test]
+    fn card_features_are_the_yaml_datasets_writes() {
+        // As `datasets.Features._to_yaml_list` prints them (checked against datasets 5.2).
+        let y = hf_yaml_features::<EpisodeRecord>(0);
+        for part in [
+            "- name: frames\n  list: image\n",
+            "- name: poses\n  list:\n  - name: x\n    dtype: float32\n",
+            "- name: visible_box\n  list:\n    list: float32\n    length: 4\n",
+            "- name: actions\n  list: uint8\n",
+            "- name: visible_mask\n  list:\n  - name: size\n    list: int32\n  - name: counts\n    dtype: string\n",
+        ] {
+            assert!(y.contains(part), "missing {part:?} in\n{y}");
+        }
+        let y = hf_yaml_features::<InstanceRecord>(2);
+        assert!(y.contains("  - name: spawn_pose\n    struct:\n    - name: x\n"));
+        assert!(y.contains("  - name: amodal_box\n    list: float32\n    length: 4\n"));
+        assert_eq!(
+            y.matches("- name: ").count(),
+            InstanceRecord::schema().fields().len() + 3
+        );
     }
 
     #[test]

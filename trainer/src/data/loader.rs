@@ -122,11 +122,35 @@ impl Batch {
 
     /// The model's input: [B,S,3,h,w] float in [0,1] on `device` ([`frames_to_input`]).
     pub fn input_frames(&self, input: &InputConfig, device: Device) -> Result<Tensor> {
+        self.input_frames_of(0, self.len(), input, device)
+    }
+
+    /// The model's input of rows `start .. start + n` only (a micro-batch): [n,S,3,h,w], so
+    /// that only one micro-batch's float frames exist at a time.
+    pub fn input_frames_of(
+        &self,
+        start: usize,
+        n: usize,
+        input: &InputConfig,
+        device: Device,
+    ) -> Result<Tensor> {
         let [b, steps, h, w, c] = self.frames.shape();
+        if start + n > b as usize {
+            return Err(Error::Loader(format!(
+                "rows {start}..{} of a batch of {b}",
+                start + n
+            )));
+        }
+        let (start, n) = (start as i64, n as i64);
         self.frames.map_view(|t| {
+            let rows = if start == 0 && n == b {
+                t.shallow_clone()
+            } else {
+                t.narrow(0, start, n)
+            };
             Ok(
-                frames_to_input(&t.view([b * steps, h, w, c]), input, device)?.view([
-                    b,
+                frames_to_input(&rows.reshape([n * steps, h, w, c]), input, device)?.view([
+                    n,
                     steps,
                     3,
                     input.height,

@@ -148,8 +148,14 @@ pub struct StageConfig {
     pub weight_decay: f64,
     /// Apply weight decay to biases and normalisation parameters too (maskrcnn-benchmark: no).
     pub decay_bias_and_norm: bool,
-    /// Episodes per batch.
+    /// Episodes per batch (per optimiser step).
     pub batch: usize,
+    /// Episodes per forward/backward pass: the batch is run in micro-batches of this size and
+    /// their gradients accumulated, the loss weighted so that the step equals the whole
+    /// batch's (exactly so with frozen BatchNorm; trained BatchNorm sees micro-batch
+    /// statistics). Absent or null: the whole batch at once.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub micro_batch: Option<usize>,
     /// Passes over the training episodes (the most; see `patience`).
     pub epochs: usize,
     /// Early stopping: end once this many epochs in a row bring no better validation score
@@ -321,6 +327,12 @@ impl ModelConfig {
             }
             if s.batch == 0 {
                 return bad(&format!("{name}.batch"), "0".into());
+            }
+            if let Some(m) = s.micro_batch.filter(|&m| m == 0 || m > s.batch) {
+                return bad(
+                    &format!("{name}.micro_batch"),
+                    format!("{m}: want 1..={} (the batch)", s.batch),
+                );
             }
             if !gt0(s.schedule.gamma) || !gt0(s.schedule.warmup_factor) {
                 return bad(

@@ -1,4 +1,4 @@
-//! Temporal Mask R-CNN (SPEC §7): ResNet to C4, a conv-GRU over steps, RoIAlign of b_0 on the
+//! Temporal Mask R-CNN (spec §7): ResNet to C4, a conv-GRU over steps, RoIAlign of b_0 on the
 //! fused map, a res5 head with class, amodal box and amodal mask outputs (`docs/model.md`).
 //!
 //! Every step predicts the *first* frame's target: b_0 is its box in frame 0 and the targets
@@ -41,6 +41,17 @@ pub struct Targets {
     pub amodal_box: Tensor,
     /// Amodal mask cropped to the amodal box [B,M,M] in {0,1} ([`heads::crop_mask_targets`]).
     pub mask: Tensor,
+}
+
+impl Targets {
+    /// Rows `start .. start + n` (a micro-batch's targets; views, no copy).
+    pub fn narrow(&self, start: i64, n: i64) -> Targets {
+        Targets {
+            class: self.class.narrow(0, start, n),
+            amodal_box: self.amodal_box.narrow(0, start, n),
+            mask: self.mask.narrow(0, start, n),
+        }
+    }
 }
 
 /// What [`TemporalMaskRcnn::forward_train`] returns.

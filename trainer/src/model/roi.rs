@@ -4,9 +4,9 @@
 //! each output bin averages n_h × n_w bilinear samples at regularly spaced points; a sample more
 //! than one cell outside the map reads 0, a closer one clamps to the border cell. Clamping is
 //! `grid_sampler`'s border padding and the "more than one cell out" rule is a mask multiplied in
-//! afterwards (zero padding alone was off by up to 0.8, border alone by 2.4, see
-//! `notes/trainer.md` §2). Boxes are read on the host (the sample counts depend on them), so no
-//! gradient flows to the boxes, only to the feature map.
+//! afterwards (against a scalar port of torchvision's `roi_align`, zero padding alone was off
+//! by up to 0.8, border alone by 2.4). Boxes are read on the host (the sample counts depend on
+//! them), so no gradient flows to the boxes, only to the feature map.
 use crate::{Error, Result};
 use std::collections::BTreeMap;
 use tch::{Kind, Tensor};

@@ -216,7 +216,7 @@ mod tests {
         }
         let p = PolicyConfig::load(manifests().join("paper.json")).unwrap();
         assert_eq!((p.input.height, p.input.width), (320, 384));
-        // EQA's MultitaskCNN: 32 × 16 × 20 = 10240 features (notes/trainer.md).
+        // EQA's MultitaskCNN: 32 × 16 × 20 = 10240 features.
         assert_eq!(p.feature_size(), Some((32, 16, 20)));
         assert_eq!((p.training.lr, p.training.eps), (4e-5, 5e-5));
         assert_eq!(

@@ -1,4 +1,4 @@
-//! The policy half of the trainer (SPEC §7, paper §3.2 and §4.2): the live environment
+//! The policy half of the trainer (spec §7, paper §3.2 and §4.2): the live environment
 //! ([`env`]), the policy network ([`net`]), stage-2 REINFORCE ([`reinforce`]) and rollouts of the
 //! learned policy into shards ([`rollout`]). `docs/training.md` describes the choices.
 

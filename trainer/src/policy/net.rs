@@ -46,7 +46,7 @@ impl PolicyNet {
         for (i, &cout) in cfg.channels.iter().enumerate() {
             let p = &root / format!("block{i}");
             let conv = nn::conv2d(&p / "conv", cin, cout, cfg.kernel, Default::default());
-            // tch initialises BatchNorm scales U(0,1) (notes/trainer.md); torch uses 1.
+            // tch initialises BatchNorm scales U(0,1); torch uses 1.
             let bn = nn::batch_norm2d(
                 &p / "bn",
                 cout,

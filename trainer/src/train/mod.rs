@@ -1,4 +1,4 @@
-//! Perception training, stages 1 and 3 (SPEC §7, paper §4.2): SGD over the shards, validation
+//! Perception training, stages 1 and 3 (spec §7, paper §4.2): SGD over the shards, validation
 //! after every epoch, the best and the last checkpoint kept, metrics as JSONL.
 //!
 //! A run directory holds `run.json` (the options, so `--resume RUN` needs nothing else),
@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod early_stop;
 pub mod rmsprop;
 pub mod sgd;
+pub mod step;
 pub mod validate;
 
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
@@ -25,7 +26,7 @@ use sgd::Sgd;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tch::{Device, Kind, nn};
+use tch::{Device, nn};
 use validate::ValMetrics;
 
 /// Which perception stage a run is.
@@ -390,39 +391,34 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
         patience: stage_cfg.patience,
     };
     let mut stopped_early = early.exhausted(&pos) && pos.epoch < epochs;
+    let micro = stage_cfg.micro_batch.unwrap_or(stage_cfg.batch);
     'epochs: while pos.epoch < epochs && !stopped_early {
         for batch in train_loader.epoch(pos.epoch, pos.batch as usize) {
             let batch = batch?;
             let t0 = Instant::now();
             let lr = stage_cfg.lr_at(pos.step, per_epoch);
-            let frames = batch.input_frames(&input, device)?;
-            let out = model.forward_train(&frames, &batch.b0, &batch.targets, true)?;
-            let total_loss = out.losses.total.double_value(&[]);
-            if !total_loss.is_finite() {
-                return Err(Error::Shape(format!(
-                    "loss is {total_loss} at step {} (epoch {}): lower the learning rate",
-                    pos.step, pos.epoch
-                )));
-            }
+            let frames = |start: usize, n: usize| batch.input_frames_of(start, n, &input, device);
             sgd.zero_grad();
-            out.losses.total.backward();
+            let l = step::accumulate(&model, &frames, &batch.b0, &batch.targets, micro).map_err(
+                |e| match e {
+                    Error::Shape(m) if m.starts_with("loss is") => Error::Shape(format!(
+                        "{m} at step {} (epoch {}): lower the learning rate",
+                        pos.step, pos.epoch
+                    )),
+                    e => e,
+                },
+            )?;
             sgd.step(lr);
-            let acc = out
-                .class_logits
-                .argmax(-1, false)
-                .eq_tensor(&batch.targets.class.to_device(device).unsqueeze(1))
-                .to_kind(Kind::Float)
-                .mean(Kind::Float)
-                .double_value(&[]);
+            let total_loss = l.total;
             pos.step += 1;
             pos.batch += 1;
             log(serde_json::json!({
                 "kind": "train", "step": pos.step, "epoch": pos.epoch, "lr": lr,
                 "loss": total_loss,
-                "loss_class": out.losses.class.double_value(&[]),
-                "loss_box": out.losses.box_reg.double_value(&[]),
-                "loss_mask": out.losses.mask.double_value(&[]),
-                "train_acc": acc,
+                "loss_class": l.class,
+                "loss_box": l.box_reg,
+                "loss_mask": l.mask,
+                "train_acc": l.acc,
                 "step_seconds": t0.elapsed().as_secs_f64(),
             }))?;
             bar.set_message(format!("loss {total_loss:.3}"));

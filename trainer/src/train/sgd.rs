@@ -1,6 +1,6 @@
 //! SGD as `torch.optim.SGD` (momentum, L2 weight decay, no dampening, no Nesterov), written out
 //! because tch's optimiser keeps its momentum buffers inside libtorch where a checkpoint cannot
-//! reach them (`notes/trainer.md`). Here they are ordinary tensors, saved and restored with the
+//! reach them. Here they are ordinary tensors, saved and restored with the
 //! weights, so a resumed run takes exactly the steps an uninterrupted one takes.
 use crate::model::config::StageConfig;
 use crate::{Error, Result};
