@@ -346,3 +346,85 @@ fn early_stopping_ends_patience_epochs_after_the_best_and_keeps_it() {
     std::fs::remove_dir_all(&out).ok();
     std::fs::remove_file(&cfg_path).ok();
 }
+
+/// `evr bench train --budget-gb`: the micro-batch the plan picks, run in a fresh process, peaks
+/// within the budget it was given. The budget is set from a first measurement (micro-batch 1)
+/// so that one episode fits and the whole batch of 4 is predicted not to.
+#[test]
+fn the_memory_plan_picks_a_micro_batch_that_fits_its_budget() {
+    let data = fixture();
+    let base = [
+        "bench",
+        "train",
+        "--data",
+        s(data),
+        "--config",
+        FIXTURE_MODEL,
+        "--steps",
+        "1",
+        "--threads",
+        threads(),
+    ];
+    let one = last_json(&ok(&[&base[..], &["--micro-batch", "1"]].concat()));
+    assert_eq!(one["micro_batch"], 1);
+    assert!(one["step_seconds"].as_f64().unwrap() > 0.0);
+    let fixed = one["rss_before_bytes"].as_f64().unwrap();
+    let peak1 = one["peak_rss_bytes"].as_f64().unwrap();
+    assert!(peak1 > fixed, "a step needs memory: {one}");
+    let budget = fixed + 2.5 * (peak1 - fixed);
+    let gb = format!("{}", budget / 1e9);
+    let r = last_json(&ok(&[&base[..], &["--budget-gb", &gb]].concat()));
+    let plan = &r["plan"];
+    let m = plan["micro_batch"].as_u64().expect("one episode fits");
+    assert!((1..4).contains(&m), "{plan}");
+    assert_eq!(plan["verified"], true);
+    let measured = plan["measured_peak_bytes"].as_f64().unwrap();
+    assert!(
+        measured <= budget,
+        "micro-batch {m} peaked at {measured} > {budget}"
+    );
+    let chosen = r["measurements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["micro_batch"] == m)
+        .expect("the chosen micro-batch was measured");
+    assert_eq!(chosen["peak_rss_bytes"].as_f64().unwrap(), measured);
+}
+
+/// `training.stage1.micro_batch` through the real training loop: with frozen BatchNorm, two
+/// optimiser steps in micro-batches of 1 and of 3 (+1) log the losses of whole batches of 4 —
+/// step 2's loss also checks that step 1's accumulated update was the whole batch's.
+#[test]
+fn training_in_micro_batches_takes_the_whole_batch_steps() {
+    let data = fixture();
+    let run = |name: &str, micro: Option<u64>| {
+        let cfg = edited_config(FIXTURE_MODEL, &format!("{name}.json"), |c| {
+            c["backbone"]["norm"] = "frozen_bn".into();
+            if let Some(m) = micro {
+                c["training"]["stage1"]["micro_batch"] = m.into();
+            }
+        });
+        let out = tmp(name);
+        ok(&with_config(
+            train_args(data, &out, &["--stop-after", "2"]),
+            &cfg,
+        ));
+        metric_lines(&out)
+            .into_iter()
+            .filter(|l| l["kind"] == "train")
+            .map(|l| l["loss"].as_f64().unwrap())
+            .collect::<Vec<f64>>()
+    };
+    let whole = run("micro-whole", None);
+    assert_eq!(whole.len(), 2);
+    for m in [1, 3] {
+        let parts = run(&format!("micro-{m}"), Some(m));
+        for (a, b) in whole.iter().zip(&parts) {
+            assert!(
+                (a - b).abs() <= 1e-4 * a.abs(),
+                "micro-batch {m}: {parts:?} vs {whole:?}"
+            );
+        }
+    }
+}

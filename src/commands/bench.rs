@@ -86,6 +86,37 @@ enum What {
         #[command(flatten)]
         render: super::render::RenderArgs,
     },
+    /// One stage-1 optimiser step at a micro-batch: seconds, frames/s, peak memory; with
+    /// --budget-gb, the plan: the largest micro-batch whose step fits (each size measured in a
+    /// fresh process).
+    Train {
+        #[command(flatten)]
+        dataset: BenchData,
+        /// Model config (default manifests/models/<profile>.json).
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Episodes per optimiser step (default: the config's stage-1 batch; a step's time is
+        /// linear in its micro-batches, so a smaller one measures a big model sooner).
+        #[arg(long)]
+        batch: Option<usize>,
+        /// Episodes per forward/backward pass (default: the config's micro_batch, else its batch).
+        #[arg(long)]
+        micro_batch: Option<usize>,
+        /// Plan for this much memory (GB = 1e9 bytes) instead of measuring one micro-batch.
+        #[arg(long)]
+        budget_gb: Option<f64>,
+        /// Timed optimiser steps (after a warm-up pass of one micro-batch).
+        #[arg(long, default_value_t = 2)]
+        steps: usize,
+        /// libtorch threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// cpu, cuda or cuda:N.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        #[command(flatten)]
+        render: super::render::RenderArgs,
+    },
     /// The stage-2 environment: episodes stepped together with live rendering, perception and
     /// policy inference (random weights), timed per part.
     Env {
@@ -265,7 +296,110 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             threads,
             render,
         } => render_bench(&profile, houses, frames, threads, &render, manifests),
+        What::Train {
+            dataset,
+            config,
+            batch,
+            micro_batch,
+            budget_gb,
+            steps,
+            threads,
+            device,
+            render,
+        } => {
+            use evr_trainer::bench::train::{
+                TrainBenchOptions, available_bytes, measure_step, plan,
+            };
+            let data = dataset.dir(&render, manifests)?;
+            let config = config.unwrap_or_else(|| {
+                manifests
+                    .join("models")
+                    .join(format!("{}.json", dataset.profile))
+            });
+            let o = TrainBenchOptions {
+                data,
+                config,
+                batch,
+                micro_batch,
+                steps,
+                threads,
+                device,
+            };
+            let Some(gb) = budget_gb else {
+                let m = measure_step(&o)?;
+                let mut v = serde_json::to_value(m)?;
+                v["bench"] = "train".into();
+                println!("{v}");
+                return Ok(());
+            };
+            // The plan is for the config's batch; --batch only shortens the measured steps
+            // (a micro-batch's memory does not depend on how many make a step).
+            let batch = evr_trainer::model::config::ModelConfig::load(&o.config)?
+                .training
+                .stage1
+                .batch;
+            let mut fresh = |m: usize| measure_in_child(&o, m, manifests);
+            let (p, measured) = plan(batch, (gb * 1e9) as u64, available_bytes(), &mut fresh)?;
+            println!(
+                "{}",
+                serde_json::json!({"bench": "train", "plan": p, "measurements": measured})
+            );
+            Ok(())
+        }
     }
+}
+
+/// `evr bench train --micro-batch m` in a fresh process (a clean peak-memory reading).
+fn measure_in_child(
+    o: &evr_trainer::bench::train::TrainBenchOptions,
+    m: usize,
+    manifests: &Path,
+) -> evr_trainer::Result<evr_trainer::bench::train::StepMeasurement> {
+    let fail = |message: String| evr_trainer::Error::Data {
+        path: o.data.clone(),
+        message,
+    };
+    let exe = std::env::current_exe().map_err(|e| fail(format!("own executable: {e}")))?;
+    let mut cmd = std::process::Command::new(exe);
+    cmd.arg("--manifests")
+        .arg(manifests)
+        .arg("bench")
+        .arg("train");
+    cmd.arg("--data")
+        .arg(&o.data)
+        .arg("--config")
+        .arg(&o.config);
+    for (flag, v) in [
+        (
+            "--batch",
+            o.batch.map_or(String::new(), |b| b.max(m).to_string()),
+        ),
+        ("--micro-batch", m.to_string()),
+        ("--steps", o.steps.to_string()),
+        ("--threads", o.threads.to_string()),
+        ("--device", o.device.clone()),
+    ] {
+        if !v.is_empty() {
+            cmd.arg(flag).arg(v);
+        }
+    }
+    tracing::info!(micro_batch = m, "measuring in a fresh process");
+    let out = cmd
+        .output()
+        .map_err(|e| fail(format!("running the measurement: {e}")))?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        return Err(fail(format!(
+            "micro-batch {m}: {} {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        )));
+    }
+    let last = stdout.lines().last().unwrap_or("");
+    serde_json::from_str(last).map_err(|e| fail(format!("micro-batch {m}: {e} in `{last}`")))
 }
 
 fn render_bench(

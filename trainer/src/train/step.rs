@@ -106,7 +106,7 @@ mod tests {
     fn micro_batches_accumulate_the_whole_batch_gradient() {
         tch::set_num_threads(1);
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let mut cfg = ModelConfig::load(&root.join("manifests/models/fixture.json")).unwrap();
+        let mut cfg = ModelConfig::load(root.join("manifests/models/fixture.json")).unwrap();
         cfg.backbone.norm = NormKind::FrozenBn;
         let (b, s) = (4i64, 3i64);
         let (h, w) = (cfg.input.height, cfg.input.width);

@@ -13,7 +13,10 @@ pub const INSTANCE_COLUMNS: &[(&str, &str)] = &[
         "house_id",
         "`house-NNNN`, the house index fed to the generator",
     ),
-    ("object_id", "the target's object index inside the house"),
+    (
+        "object_id",
+        "the target's instance id in the house: its index in the house spec's objects + 1",
+    ),
     (
         "category",
         "bed, chair, desk, dresser, fridge, sofa, table or washer",

@@ -1,5 +1,7 @@
-//! `evr bench loader`: how fast the shard loader feeds the perception model, and what it costs
-//! a real training run (steps on preloaded batches against steps through the loader).
+//! `evr bench loader`, `env` and `train`: how fast the shard loader feeds the perception model,
+//! what it costs a real training run, the stage-2 environment, and (`train`) the time and memory
+//! of an optimiser step per micro-batch with the plan that fits a memory budget.
+pub mod train;
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
