@@ -206,48 +206,58 @@ impl Manifest {
     }
 
     /// Checks every listed file in `dir`: present, of the listed size and sha256, with this
-    /// schema version, table and row count in its metadata. Names the first failing file.
+    /// schema version, table and row count in its metadata. Files are checked in parallel;
+    /// the error names the first failing file in manifest order.
     pub fn verify_files(&self, dir: &Path) -> Result<()> {
-        for f in &self.files {
-            let path = dir.join(&f.name);
-            if f.name.contains('/') || f.name.contains("..") {
-                return Err(Error::shard(&path, None, "file name must be a plain name"));
-            }
-            let meta = std::fs::metadata(&path).map_err(|e| Error::io(&path, e))?;
-            if meta.len() != f.bytes {
-                return Err(Error::shard(
-                    &path,
-                    None,
-                    format!("size {} bytes, manifest says {}", meta.len(), f.bytes),
-                ));
-            }
-            let sum = sha256_file(&path)?;
-            if sum != f.sha256 {
-                return Err(Error::shard(
-                    &path,
-                    None,
-                    format!("sha256 {sum}, manifest says {}", f.sha256),
-                ));
-            }
-            let info = read_file_info(&path)?;
-            if info.table != f.table.name() {
-                return Err(Error::shard(
-                    &path,
-                    None,
-                    format!(
-                        "holds table {}, manifest says {}",
-                        info.table,
-                        f.table.name()
-                    ),
-                ));
-            }
-            if info.rows != f.rows {
-                return Err(Error::shard(
-                    &path,
-                    None,
-                    format!("{} rows, manifest says {}", info.rows, f.rows),
-                ));
-            }
+        use rayon::prelude::*;
+        let checked: Vec<Result<()>> = self
+            .files
+            .par_iter()
+            .map(|f| Self::verify_file(dir, f))
+            .collect();
+        checked.into_iter().collect()
+    }
+
+    /// One file of [`Manifest::verify_files`].
+    fn verify_file(dir: &Path, f: &FileEntry) -> Result<()> {
+        let path = dir.join(&f.name);
+        if f.name.contains('/') || f.name.contains("..") {
+            return Err(Error::shard(&path, None, "file name must be a plain name"));
+        }
+        let meta = std::fs::metadata(&path).map_err(|e| Error::io(&path, e))?;
+        if meta.len() != f.bytes {
+            return Err(Error::shard(
+                &path,
+                None,
+                format!("size {} bytes, manifest says {}", meta.len(), f.bytes),
+            ));
+        }
+        let sum = sha256_file(&path)?;
+        if sum != f.sha256 {
+            return Err(Error::shard(
+                &path,
+                None,
+                format!("sha256 {sum}, manifest says {}", f.sha256),
+            ));
+        }
+        let info = read_file_info(&path)?;
+        if info.table != f.table.name() {
+            return Err(Error::shard(
+                &path,
+                None,
+                format!(
+                    "holds table {}, manifest says {}",
+                    info.table,
+                    f.table.name()
+                ),
+            ));
+        }
+        if info.rows != f.rows {
+            return Err(Error::shard(
+                &path,
+                None,
+                format!("{} rows, manifest says {}", info.rows, f.rows),
+            ));
         }
         Ok(())
     }

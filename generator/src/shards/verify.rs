@@ -9,6 +9,7 @@ use crate::actions::Action;
 use crate::error::{Error, Result};
 use crate::pose::Pose;
 use crate::profile::Profile;
+use rayon::prelude::*;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -160,6 +161,28 @@ pub fn check_instance(r: &InstanceRecord, p: &Profile) -> std::result::Result<()
     Ok(())
 }
 
+/// Decodes a whole frame (every byte of the entropy-coded data) into a per-thread buffer with
+/// the loader's decoder (libjpeg-turbo when built with it); on failure the slower general
+/// decoder says what is wrong (another size, or the decoder's message).
+fn check_frame(bytes: &[u8], w: u32, h: u32) -> std::result::Result<(), String> {
+    thread_local! {
+        static BUF: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    let fast = BUF.with(|b| {
+        let mut b = b.borrow_mut();
+        b.resize(w as usize * h as usize * 3, 0);
+        codec::decode_rgb_into(bytes, w, h, &mut b)
+    });
+    let Err(fast) = fast else {
+        return Ok(());
+    };
+    let (iw, ih, _) = codec::decode_rgb(bytes).map_err(|e| format!(": {e}"))?;
+    if (iw, ih) != (w, h) {
+        return Err(format!(" is {iw}×{ih}, expected {w}×{h}"));
+    }
+    Err(format!(": {fast}"))
+}
+
 /// Checks an episode row: list lengths, actions, poses, frame sizes, masks vs boxes and
 /// visibility, and amodal ⊇ visible.
 pub fn check_episode(r: &EpisodeRecord, p: &Profile) -> std::result::Result<(), String> {
@@ -208,11 +231,7 @@ pub fn check_episode(r: &EpisodeRecord, p: &Profile) -> std::result::Result<(), 
     let (w, h) = (cam.width, cam.height);
     let (cw, ch, b) = (cam.canvas_width(), cam.canvas_height(), cam.border);
     for j in 0..=t {
-        let img = &r.frames[j];
-        let (iw, ih, _) = codec::decode_rgb(&img.bytes).map_err(|e| format!("frames[{j}]: {e}"))?;
-        if (iw, ih) != (w, h) {
-            return Err(format!("frames[{j}] is {iw}×{ih}, expected {w}×{h}"));
-        }
+        check_frame(&r.frames[j].bytes, w, h).map_err(|e| format!("frames[{j}]{e}"))?;
         let vm = &r.visible_mask[j];
         let am = &r.amodal_mask[j];
         if vm.size != [h, w] {
@@ -331,17 +350,32 @@ pub struct DatasetSummary {
 
 /// Verifies a dataset directory: the manifest's files (sizes, checksums, versions), every row's
 /// invariants, and episodes against their instances (existence, first frame, shortest path,
-/// number of random paths).
+/// number of random paths). Uses every core: the checksums are computed while the rows are
+/// checked, and episode files are checked in parallel; the error reported is still the first
+/// in file and row order (a bad checksum first, since it explains any row error).
 pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
     let m = Manifest::load_dir(dir)?;
-    m.verify_files(dir)?;
+    let (files, rows) = rayon::join(|| m.verify_files(dir), || verify_rows(dir, &m));
+    files?;
+    rows
+}
+
+/// What one episode file held: rows, frames, and the random (or active) episodes per instance.
+#[derive(Default)]
+struct EpisodeCounts {
+    episodes: u64,
+    frames: u64,
+    extra: HashMap<String, u32>,
+}
+
+fn verify_rows(dir: &Path, m: &Manifest) -> Result<DatasetSummary> {
     let p = &m.profile;
     let rollout = m.rollout.is_some();
     let mut s = DatasetSummary {
         files: m.files.len(),
         ..Default::default()
     };
-    let mut instances: HashMap<String, (InstanceRecord, u32)> = HashMap::new();
+    let mut instances: HashMap<String, InstanceRecord> = HashMap::new();
     for f in m.files.iter().filter(|f| f.table == InstanceRecord::KIND) {
         let path = dir.join(&f.name);
         let mut reader = ShardReader::<InstanceRecord>::open(&path)?;
@@ -361,49 +395,33 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
                     ));
                 }
                 s.instances += 1;
-                instances.insert(rec.instance_id.clone(), (rec, 0));
+                instances.insert(rec.instance_id.clone(), rec);
             }
         }
     }
-    for f in m.files.iter().filter(|f| f.table == EpisodeRecord::KIND) {
-        let path = dir.join(&f.name);
-        let mut reader = ShardReader::<EpisodeRecord>::open(&path)?;
-        while let Some(group) = reader.next_group()? {
-            let first = reader.rows_done() - group.len();
-            for (k, rec) in group.iter().enumerate() {
-                let row = Some(first + k);
-                let err = |msg: String| Error::shard(&path, row, msg);
-                check_episode(rec, p).map_err(err)?;
-                if rec.split != f.split {
-                    return Err(err("row of another split".into()));
-                }
-                let Some((inst, randoms)) = instances.get_mut(&rec.instance_id) else {
-                    return Err(err(format!("unknown instance {}", rec.instance_id)));
-                };
-                check_episode_against_instance(rec, inst).map_err(err)?;
-                match (rollout, rec.path_kind) {
-                    (false, PathKind::Random) | (true, PathKind::Active) => *randoms += 1,
-                    (true, kind) => {
-                        return Err(err(format!(
-                            "{} episode in a rollout directory (only active paths)",
-                            kind.name()
-                        )));
-                    }
-                    (false, _) => {}
-                }
-                s.episodes += 1;
-                s.frames += rec.frames.len() as u64;
-            }
-        }
-    }
-    let has_episodes = m
+    let episode_files: Vec<_> = m
         .files
         .iter()
-        .any(|f| f.table == EpisodeRecord::KIND && f.rows > 0);
+        .filter(|f| f.table == EpisodeRecord::KIND)
+        .collect();
+    let per_file: Vec<Result<EpisodeCounts>> = episode_files
+        .par_iter()
+        .map(|f| verify_episode_file(&dir.join(&f.name), f.split, p, rollout, &instances))
+        .collect();
+    let mut extra: HashMap<String, u32> = HashMap::new();
+    for counts in per_file {
+        let c = counts?;
+        s.episodes += c.episodes;
+        s.frames += c.frames;
+        for (id, n) in c.extra {
+            *extra.entry(id).or_default() += n;
+        }
+    }
+    let has_episodes = episode_files.iter().any(|f| f.rows > 0);
     if has_episodes {
         let mut ids: Vec<_> = instances.iter().collect();
         ids.sort_by(|a, b| a.0.cmp(b.0));
-        for (id, (inst, counted)) in ids {
+        for (id, inst) in ids {
             // A dataset stores `random_paths` random episodes per instance; a rollout
             // directory exactly one active episode.
             let (want, what) = if rollout {
@@ -411,7 +429,8 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
             } else {
                 (inst.random_paths, "random")
             };
-            if *counted != want {
+            let counted = extra.get(id).copied().unwrap_or(0);
+            if counted != want {
                 return Err(Error::shard(
                     dir,
                     None,
@@ -421,4 +440,63 @@ pub fn verify_dataset(dir: &Path) -> Result<DatasetSummary> {
         }
     }
     Ok(s)
+}
+
+/// Checks one episode file's rows (in order: the first bad row is the one named), the rows of
+/// each row group in parallel.
+fn verify_episode_file(
+    path: &Path,
+    split: crate::profile::Split,
+    p: &Profile,
+    rollout: bool,
+    instances: &HashMap<String, InstanceRecord>,
+) -> Result<EpisodeCounts> {
+    let mut c = EpisodeCounts::default();
+    let mut reader = ShardReader::<EpisodeRecord>::open(path)?;
+    while let Some(group) = reader.next_group()? {
+        let first = reader.rows_done() - group.len();
+        let checked: Vec<std::result::Result<bool, (usize, String)>> = group
+            .par_iter()
+            .enumerate()
+            .map(|(k, rec)| {
+                check_one_episode(rec, split, p, rollout, instances).map_err(|m| (k, m))
+            })
+            .collect();
+        for (rec, r) in group.iter().zip(checked) {
+            let extra = r.map_err(|(k, msg)| Error::shard(path, Some(first + k), msg))?;
+            if extra {
+                *c.extra.entry(rec.instance_id.clone()).or_default() += 1;
+            }
+            c.episodes += 1;
+            c.frames += rec.frames.len() as u64;
+        }
+    }
+    Ok(c)
+}
+
+/// One episode row's checks; true when it counts towards its instance's random (or, in a
+/// rollout directory, active) episodes.
+fn check_one_episode(
+    rec: &EpisodeRecord,
+    split: crate::profile::Split,
+    p: &Profile,
+    rollout: bool,
+    instances: &HashMap<String, InstanceRecord>,
+) -> std::result::Result<bool, String> {
+    check_episode(rec, p)?;
+    if rec.split != split {
+        return Err("row of another split".into());
+    }
+    let Some(inst) = instances.get(&rec.instance_id) else {
+        return Err(format!("unknown instance {}", rec.instance_id));
+    };
+    check_episode_against_instance(rec, inst)?;
+    match (rollout, rec.path_kind) {
+        (false, PathKind::Random) | (true, PathKind::Active) => Ok(true),
+        (true, kind) => Err(format!(
+            "{} episode in a rollout directory (only active paths)",
+            kind.name()
+        )),
+        (false, _) => Ok(false),
+    }
 }
