@@ -1,34 +1,28 @@
 //! End-to-end checks of the `evr` command line: help, version, errors, houses, benchmarks.
+mod common;
+use common::{run, tmp};
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
-fn evr(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_evr"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run evr")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("evr-cli-{}-{name}", std::process::id()));
+/// A fresh, existing scratch directory.
+fn scratch(name: &str) -> PathBuf {
+    let d = tmp(name);
     std::fs::create_dir_all(&d).unwrap();
     d
 }
 
 #[test]
 fn help_and_version() {
-    let o = evr(&["--help"]);
+    let o = run(&["--help"]);
     assert!(o.status.success());
     let s = String::from_utf8_lossy(&o.stdout);
     for cmd in ["profiles", "house", "houses", "bench"] {
         assert!(s.contains(cmd), "--help lists {cmd}");
     }
-    let o = evr(&["--version"]);
+    let o = run(&["--version"]);
     let v = String::from_utf8_lossy(&o.stdout);
     assert!(v.starts_with("evr 0.1.0 ("), "{v}");
     for sub in ["house", "houses", "bench", "profiles"] {
-        assert!(evr(&[sub, "--help"]).status.success());
+        assert!(run(&[sub, "--help"]).status.success());
     }
 }
 
@@ -51,25 +45,25 @@ fn bad_input_is_one_line_and_nonzero() {
         ],
         vec!["profiles", "--show", "/nonexistent/p.json"],
     ] {
-        let o = evr(&args);
+        let o = run(&args);
         assert!(!o.status.success(), "{args:?} must fail");
         let e = String::from_utf8_lossy(&o.stderr);
         let lines: Vec<&str> = e.lines().filter(|l| l.starts_with("error")).collect();
         assert_eq!(lines.len(), 1, "{args:?}: one error line, got {e}");
     }
     // A malformed profile names the file and field.
-    let d = tmp("badprofile");
+    let d = scratch("badprofile");
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string("manifests/profiles/fixture.json").unwrap())
             .unwrap();
     v["nav"]["steps"] = 0.into();
     let p = d.join("bad.json");
     std::fs::write(&p, v.to_string()).unwrap();
-    let o = evr(&["profiles", "--show", p.to_str().unwrap()]);
+    let o = run(&["profiles", "--show", p.to_str().unwrap()]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("nav.steps"));
     // A dataset instance id given to --target points at --instance; no ANSI codes in logs.
-    let o = evr(&[
+    let o = run(&[
         "render",
         "--profile",
         "fixture",
@@ -95,9 +89,9 @@ fn bad_input_is_one_line_and_nonzero() {
 
 #[test]
 fn house_topdown_gltf_and_path() {
-    let d = tmp("house");
+    let d = scratch("house");
     let (png, glb, json) = (d.join("top.png"), d.join("h.glb"), d.join("h.json"));
-    let o = evr(&[
+    let o = run(&[
         "house",
         "house-0002",
         "--profile",
@@ -120,7 +114,7 @@ fn house_topdown_gltf_and_path() {
 
 #[test]
 fn bench_houses_prints_json_last() {
-    let o = evr(&["bench", "houses", "--profile", "fixture", "--queries", "10"]);
+    let o = run(&["bench", "houses", "--profile", "fixture", "--queries", "10"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
     let last = out.lines().last().unwrap();
@@ -133,7 +127,7 @@ fn bench_houses_prints_json_last() {
 
 #[test]
 fn houses_stats_show_capacity() {
-    let o = evr(&["houses", "--profile", "fixture", "--json"]);
+    let o = run(&["houses", "--profile", "fixture", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
     let v: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
@@ -152,13 +146,13 @@ fn houses_stats_show_capacity() {
 
 #[test]
 fn render_pngs_episode_sheet_and_bench() {
-    let d = tmp("render");
+    let d = scratch("render");
     // A pose that sees the fixture's house-0000 bed comes from `evr house`; use the grid centre
     // of its first room instead and draw any target: the command must succeed either way.
     let spec: serde_json::Value = {
         let j = d.join("h.json");
         assert!(
-            evr(&[
+            run(&[
                 "house",
                 "house-0000",
                 "--profile",
@@ -184,7 +178,7 @@ fn render_pngs_episode_sheet_and_bench() {
         (room["z0"].as_f64().unwrap() + room["z1"].as_f64().unwrap()) / 2.0,
     );
     let pose = format!("{cx},{cz},0");
-    let o = evr(&[
+    let o = run(&[
         "render",
         "--profile",
         "fixture",
@@ -213,7 +207,7 @@ fn render_pngs_episode_sheet_and_bench() {
         (144, 120),
         "canvas = 120×96 + 12 px border"
     );
-    let o = evr(&[
+    let o = run(&[
         "bench",
         "render",
         "--profile",
@@ -237,7 +231,7 @@ fn render_pngs_episode_sheet_and_bench() {
 
 #[test]
 fn bench_codec_prints_json_last() {
-    let o = evr(&[
+    let o = run(&[
         "bench", "codec", "--width", "64", "--height", "48", "--n", "2",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -254,10 +248,10 @@ fn bench_codec_prints_json_last() {
 
 #[test]
 fn bench_loader_prints_its_rates_and_the_training_overhead_json_last() {
-    let d = tmp("bench-loader");
+    let d = scratch("bench-loader");
     let out = d.to_str().unwrap();
     let run = |steps: &str| {
-        let o = evr(&[
+        let o = run(&[
             "bench",
             "loader",
             "--profile",

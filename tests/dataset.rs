@@ -1,34 +1,10 @@
 //! End-to-end dataset tests on the fixture profile: determinism, resume after SIGKILL,
 //! --shard + merge, verify catching corruption, and Python (pyarrow + pycocotools) reading it.
+mod common;
+use common::{evr, ok, run, tmp};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::OnceLock;
-
-fn evr() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_evr"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn run(args: &[&str]) -> Output {
-    evr().args(args).output().expect("run evr")
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = run(args);
-    assert!(
-        o.status.success(),
-        "evr {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("evr-ds-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// The reference: one uninterrupted single-machine run.
 fn reference() -> &'static Path {

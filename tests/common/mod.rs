@@ -17,6 +17,11 @@ pub fn evr() -> Command {
     c
 }
 
+/// Runs `evr args` and returns what it did (status, stdout, stderr), success or not.
+pub fn run(args: &[&str]) -> Output {
+    evr().args(args).output().expect("run evr")
+}
+
 /// Runs `evr args`, asserts success, returns stdout.
 pub fn ok(args: &[&str]) -> String {
     let o: Output = evr().args(args).output().expect("run evr");

@@ -3,6 +3,7 @@
 //! disk are exactly those.
 use super::read::read_file_info;
 use super::schema::SCHEMA_VERSION;
+pub use super::schema::TableKind;
 use crate::error::{Error, Result, write_atomic};
 use crate::profile::{Profile, Split};
 use serde::{Deserialize, Serialize};
@@ -12,29 +13,6 @@ use std::path::Path;
 
 /// File name of the manifest inside a dataset directory.
 pub const MANIFEST_FILE: &str = "dataset.json";
-
-/// The two tables of a dataset.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TableKind {
-    /// One row per instance (`instances-*.parquet`).
-    Instances,
-    /// One row per episode (`episodes-*.parquet`).
-    Episodes,
-    /// One row per (episode, step) of a model's predictions (`predictions-*.parquet`).
-    Predictions,
-}
-
-impl TableKind {
-    /// The name used in file names and in the Parquet metadata.
-    pub const fn name(self) -> &'static str {
-        match self {
-            TableKind::Instances => "instances",
-            TableKind::Episodes => "episodes",
-            TableKind::Predictions => "predictions",
-        }
-    }
-}
 
 /// Lower-case hex of bytes.
 pub fn hex(bytes: &[u8]) -> String {

@@ -17,6 +17,7 @@ use arrow_array::{
 };
 use arrow_buffer::OffsetBuffer;
 use arrow_schema::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
+use serde::{Deserialize, Serialize};
 use std::ops::Range;
 use std::sync::{Arc, OnceLock};
 
@@ -26,8 +27,6 @@ pub const SCHEMA_VERSION: u32 = 1;
 pub const HF_METADATA_KEY: &str = "huggingface";
 /// Parquet key-value metadata key holding `{"schema_version", "table", "generator_version"}`.
 pub const EVR_METADATA_KEY: &str = "evr";
-
-use super::manifest::TableKind;
 
 pub mod columns;
 mod predictions;
@@ -196,6 +195,29 @@ fn derr(row: Option<usize>, message: impl Into<String>) -> DecodeError {
     DecodeError {
         row,
         message: message.into(),
+    }
+}
+
+/// The tables of the shards (a dataset's two, and the predictions the trainer writes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TableKind {
+    /// One row per instance (`instances-*.parquet`).
+    Instances,
+    /// One row per episode (`episodes-*.parquet`).
+    Episodes,
+    /// One row per (episode, step) of a model's predictions (`predictions-*.parquet`).
+    Predictions,
+}
+
+impl TableKind {
+    /// The name used in file names and in the Parquet metadata.
+    pub const fn name(self) -> &'static str {
+        match self {
+            TableKind::Instances => "instances",
+            TableKind::Episodes => "episodes",
+            TableKind::Predictions => "predictions",
+        }
     }
 }
 
