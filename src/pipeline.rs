@@ -9,6 +9,8 @@
 //! Layout under `OUT` (the dataset directory): `runs/{pp,sp,policy,ap}`, `rollouts/{val,test,
 //! train}`, `predictions/<row>/`, `rows.json` and `results/`.
 use anyhow::{Context, Result};
+use evr_evaluator::protocol::{RowName, RowPaths, TrainRun};
+use evr_evaluator::run::{RunFile, RunRow, write_run};
 use evr_generator::profile::Split;
 use evr_generator::render::RendererOptions;
 use evr_generator::shards::manifest::sha256_file;
@@ -153,39 +155,33 @@ pub fn reproduce(
     }
 
     let seed = Manifest::load_dir(data)?.seed;
-    let perception = |stage: Stage,
-                      paths: &str,
-                      name: &str,
-                      train_dir: &Path,
-                      val_dir: &Path,
-                      from: Option<PathBuf>| TrainOptions {
-        stage,
-        paths: paths.into(),
-        data: train_dir.to_path_buf(),
-        val_data: val_dir.to_path_buf(),
-        config: o.model_config(),
-        out: o.run(name),
-        from,
-        weights: None,
-        device: o.device.clone(),
-        threads: o.threads,
-        seed,
-        epochs: None,
-        train_instances: None,
-        val_instances: None,
-        checkpoint_every: 25,
-        stop_after: None,
-    };
-    for (n, name, paths) in [(4, "pp", "passive"), (5, "sp", "shortest")] {
-        let s = Step::begin(
-            n,
-            if name == "pp" {
-                "stage 1, passive (PP)"
-            } else {
-                "stage 1, shortest paths (SP)"
-            },
-        );
-        let how = train_step(&perception(Stage::One, paths, name, data, data, None))?;
+    let perception =
+        |stage: Stage, run: TrainRun, train_dir: &Path, val_dir: &Path, from: Option<PathBuf>| {
+            TrainOptions {
+                stage,
+                paths: run.paths().name().into(),
+                data: train_dir.to_path_buf(),
+                val_data: val_dir.to_path_buf(),
+                config: o.model_config(),
+                out: o.run(run.dir()),
+                from,
+                weights: None,
+                device: o.device.clone(),
+                threads: o.threads,
+                seed,
+                epochs: None,
+                train_instances: None,
+                val_instances: None,
+                checkpoint_every: 25,
+                stop_after: None,
+            }
+        };
+    for (n, run, what) in [
+        (4, TrainRun::Pp, "stage 1, passive (PP)"),
+        (5, TrainRun::Sp, "stage 1, shortest paths (SP)"),
+    ] {
+        let s = Step::begin(n, what);
+        let how = train_step(&perception(Stage::One, run, data, data, None))?;
         s.done(how);
     }
 
@@ -199,7 +195,7 @@ pub fn reproduce(
     } else {
         reinforce::train(
             &PolicyTrainOptions {
-                perception: o.run("sp"),
+                perception: o.run(TrainRun::Sp.dir()),
                 data: data.clone(),
                 config: o.policy_config(),
                 out: policy_dir.clone(),
@@ -255,11 +251,10 @@ pub fn reproduce(
     let s = Step::begin(8, "stage 3, active paths (AP)");
     let how = train_step(&perception(
         Stage::Three,
-        "active",
-        "ap",
+        TrainRun::Ap,
         &o.rollout_dir(Split::Train),
         &o.rollout_dir(Split::Val),
-        Some(o.run("sp")),
+        Some(o.run(TrainRun::Sp.dir())),
     ))?;
     s.done(how);
 
@@ -267,30 +262,26 @@ pub fn reproduce(
         9,
         "predictions for the seven rows of Table 1 and the control AP/PP*",
     );
+    // The rows, their models and views are the evaluator's (`RowName::def`); the active paths
+    // are the policy's, in its test rollout.
     let test_roll = o.rollout_dir(Split::Test);
-    let rows: [(&str, &str, &Path, Paths, bool); 8] = [
-        ("PP/PP", "pp", data, Paths::Passive, false),
-        ("SP/PP", "sp", data, Paths::Passive, false),
-        ("SP/PP*", "sp", data, Paths::Shortest, true),
-        ("SP/RP", "sp", data, Paths::Random, false),
-        ("SP/SP", "sp", data, Paths::Shortest, false),
-        ("SP/AP", "sp", &test_roll, Paths::Active, false),
-        ("AP/AP", "ap", &test_roll, Paths::Active, false),
-        // The AP model on the first frame of its own paths, replicated: the control that holds
-        // AP/AP's frame count equal (table1_controls.tex).
-        ("AP/PP*", "ap", &test_roll, Paths::Active, true),
-    ];
-    let n_rows = rows.len();
-    let mut entries = Vec::new();
+    let mut rows = Vec::new();
     let mut predicted = 0;
-    for (row, model, dir, paths, replicate) in rows {
-        let slug = row.replace('/', "-").replace('*', "star").to_lowercase();
-        let out = data.join("predictions").join(&slug);
+    for row in RowName::ALL {
+        let (paths, dir) = match row.test_paths() {
+            RowPaths::Passive => (Paths::Passive, data),
+            RowPaths::Shortest => (Paths::Shortest, data),
+            RowPaths::Random => (Paths::Random, data),
+            RowPaths::Active => (Paths::Active, &test_roll),
+        };
+        let replicate = row.replicated();
+        let folder = Path::new("predictions").join(row.predictions_dir());
+        let out = data.join(&folder);
         let file = format!("{}-00000.parquet", stem(Split::Test, paths, replicate));
         let summary = out.join(format!("{}.json", stem(Split::Test, paths, replicate)));
         if !(summary.is_file() && out.join(&file).is_file()) {
             predict(&PredictOptions {
-                model: o.run(model),
+                model: o.run(row.train_run().dir()),
                 data: dir.to_path_buf(),
                 split: Split::Test,
                 paths,
@@ -303,15 +294,19 @@ pub fn reproduce(
             })?;
             predicted += 1;
         }
-        entries.push(serde_json::json!({
-            "name": row,
-            "predictions": format!("predictions/{slug}/{file}"),
-        }));
+        rows.push(RunRow::new(row, folder.join(file)));
     }
-    let rows_json = serde_json::json!({"data": ".", "rollout": "rollouts/test", "rows": entries});
-    evr_generator::error::write_atomic(
-        &data.join("rows.json"),
-        format!("{rows_json:#}\n").as_bytes(),
+    let n_rows = rows.len();
+    let test_rollout = Path::new("rollouts").join(Split::Test.name());
+    write_run(
+        data,
+        &RunFile {
+            data: Some(".".into()),
+            rollout: Some(test_rollout),
+            rows,
+            pairs: None,
+            bootstrap: Default::default(),
+        },
     )?;
     s.done(&format!("{predicted} of {n_rows} predicted"));
 

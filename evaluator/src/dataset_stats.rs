@@ -183,6 +183,91 @@ pub fn json(s: &DatasetStats) -> serde_json::Value {
     out.into()
 }
 
+/// Figure 3: per category, three grouped bars (train / val / test), each stacked hard (lower,
+/// orange) below easy (upper, blue). Written to `out` atomically.
+pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
+    use crate::figures::{EASY, HARD, ensure_font, fig_err};
+    use plotters::prelude::*;
+    ensure_font(out)?;
+    let err = fig_err(out);
+    let tmp = out.with_extension("tmp.png");
+    let (w, h) = (1200u32, 520u32);
+    let max = s
+        .values()
+        .flat_map(|st| st.per_category.values())
+        .map(|[e, h]| e + h)
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    {
+        let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        // x: category k occupies [4k, 4k + 3) with one gap unit; bars are one unit wide.
+        let groups = Category::COUNT as f64;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(16)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .caption(
+                "Object occurrences per category (train / val / test)",
+                ("sans-serif", 22),
+            )
+            .build_cartesian_2d(-0.5f64..groups * 4.0 - 0.5, 0f64..max as f64 * 1.08)
+            .map_err(|e| err(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .light_line_style(TRANSPARENT)
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .y_desc("instances")
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        for (k, c) in Category::ALL.iter().enumerate() {
+            for (j, split) in Split::ALL.iter().enumerate() {
+                let [e, hd] = s
+                    .get(split)
+                    .and_then(|st| st.per_category.get(c))
+                    .copied()
+                    .unwrap_or([0, 0]);
+                let x0 = k as f64 * 4.0 + j as f64 - 0.45;
+                let x1 = x0 + 0.9;
+                let bars = [
+                    Rectangle::new([(x0, 0.0), (x1, hd as f64)], HARD.filled()),
+                    Rectangle::new([(x0, hd as f64), (x1, (hd + e) as f64)], EASY.filled()),
+                ];
+                chart.draw_series(bars).map_err(|e| err(e.to_string()))?;
+            }
+            // Category names centred under their group, in the label area below the axis.
+            let (px, py) = chart.backend_coord(&(k as f64 * 4.0 + 1.0, 0.0));
+            let label = Text::new(
+                c.name().to_string(),
+                (px - 4 * c.name().len() as i32, py + 10),
+                ("sans-serif", 16).into_font().color(&BLACK),
+            );
+            root.draw(&label).map_err(|e| err(e.to_string()))?;
+        }
+        for (name, col) in [("easy", EASY), ("hard", HARD)] {
+            chart
+                .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
+                .map_err(|e| err(e.to_string()))?
+                .label(name)
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], col.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| err(e.to_string()))
+}
+
 /// Writes `stats.md`, `stats.tex`, `stats.json` and `figure3.png` into `dir`.
 pub fn write_report(s: &DatasetStats, dir: &Path) -> Result<()> {
     use evr_generator::error::{Error as GenError, write_atomic};
@@ -190,7 +275,7 @@ pub fn write_report(s: &DatasetStats, dir: &Path) -> Result<()> {
     write_atomic(&dir.join("stats.md"), markdown(s).as_bytes())?;
     write_atomic(&dir.join("stats.tex"), latex(s).as_bytes())?;
     write_atomic(&dir.join("stats.json"), json(s).to_string().as_bytes())?;
-    crate::figures::object_occurrences(s, &dir.join("figure3.png"))
+    object_occurrences(s, &dir.join("figure3.png"))
 }
 
 #[cfg(test)]
@@ -236,5 +321,27 @@ mod tests {
         assert_eq!(balance_violations(&s), vec!["train sofa: 0.0 % hard"]);
         assert!(markdown(&s).contains("| train | 4 (2/2) |"));
         assert_eq!(json(&s)["train"]["bed"]["hard"], 2);
+    }
+
+    #[test]
+    fn figure_3_is_a_png_with_both_colours() {
+        let mut s = DatasetStats::new();
+        for (i, split) in Split::ALL.iter().enumerate() {
+            let st = s.entry(*split).or_default();
+            for c in Category::ALL {
+                st.per_category.insert(c, [10 + i as u64, 5]);
+            }
+        }
+        let dir = std::env::temp_dir().join(format!("evr-fig3-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("figure3.png");
+        object_occurrences(&s, &p).unwrap();
+        let img = image::open(&p).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (1200, 520));
+        let has = |c: plotters::style::RGBColor| img.pixels().any(|p| p.0 == [c.0, c.1, c.2]);
+        assert!(
+            has(crate::figures::EASY) && has(crate::figures::HARD),
+            "both bar colours drawn"
+        );
     }
 }

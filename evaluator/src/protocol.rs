@@ -12,6 +12,98 @@ use evr_generator::shards::{Difficulty, PathKind, PredictionRecord};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
+/// The moving paths a perception model is trained or tested on, named as `--paths` names
+/// them (`evr train`, `evr predict`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum RowPaths {
+    /// Frame 0 of each instance only (taken from its shortest-path episode).
+    Passive,
+    /// The shortest-path episodes.
+    Shortest,
+    /// The random-path episodes (all of each instance).
+    Random,
+    /// The learned policy's episodes (a rollout directory).
+    Active,
+}
+
+impl RowPaths {
+    /// Name as on the command line: `passive`, `shortest`, `random`, `active`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RowPaths::Passive => "passive",
+            RowPaths::Shortest => "shortest",
+            RowPaths::Random => "random",
+            RowPaths::Active => "active",
+        }
+    }
+
+    /// The paths as the paper writes them: `Passive`, `ShortestPath`, ….
+    pub fn paper(self) -> &'static str {
+        match self {
+            RowPaths::Passive => "Passive",
+            RowPaths::Shortest => "ShortestPath",
+            RowPaths::Random => "RandomPath",
+            RowPaths::Active => "ActivePath",
+        }
+    }
+
+    /// The stored path kind whose episodes these are.
+    pub fn kind(self) -> PathKind {
+        match self {
+            RowPaths::Passive | RowPaths::Shortest => PathKind::Shortest,
+            RowPaths::Random => PathKind::Random,
+            RowPaths::Active => PathKind::Active,
+        }
+    }
+}
+
+/// The trained perception model a row tests: one of `evr reproduce`'s training runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum TrainRun {
+    /// Stage 1 on passive views.
+    Pp,
+    /// Stage 1 on shortest paths.
+    Sp,
+    /// Stage 3: the SP model fine-tuned on the policy's active paths.
+    Ap,
+}
+
+impl TrainRun {
+    /// The run's directory name under `runs/`: `pp`, `sp`, `ap`.
+    pub fn dir(self) -> &'static str {
+        match self {
+            TrainRun::Pp => "pp",
+            TrainRun::Sp => "sp",
+            TrainRun::Ap => "ap",
+        }
+    }
+
+    /// The paths the run trains on.
+    pub fn paths(self) -> RowPaths {
+        match self {
+            TrainRun::Pp => RowPaths::Passive,
+            TrainRun::Sp => RowPaths::Shortest,
+            TrainRun::Ap => RowPaths::Active,
+        }
+    }
+}
+
+/// Everything that defines a row, in one place: its name, the model it tests, the view of
+/// the test episodes that model sees, and where `evr reproduce` puts its predictions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RowDef {
+    /// Short name, as in `rows.json`: `SP/PP*`.
+    pub name: &'static str,
+    /// The trained model.
+    pub train: TrainRun,
+    /// The test paths the model is run on.
+    pub test: RowPaths,
+    /// Whether frame 0 is replicated along the test path (the PP* view).
+    pub replicated: bool,
+    /// The predictions folder `evr reproduce` writes (`predictions/<dir>/`).
+    pub predictions_dir: &'static str,
+}
+
 /// A row of Table 1: the moving paths the perception model was trained and tested on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum RowName {
@@ -47,6 +139,29 @@ impl RowName {
         RowName::ApPpStar,
     ];
 
+    /// The row's definition; every other property of a row derives from it.
+    pub fn def(self) -> RowDef {
+        use RowPaths::{Active, Passive, Random, Shortest};
+        use TrainRun::{Ap, Pp, Sp};
+        let (name, train, test, replicated, predictions_dir) = match self {
+            RowName::PpPp => ("PP/PP", Pp, Passive, false, "pp-pp"),
+            RowName::SpPp => ("SP/PP", Sp, Passive, false, "sp-pp"),
+            RowName::SpPpStar => ("SP/PP*", Sp, Shortest, true, "sp-ppstar"),
+            RowName::SpRp => ("SP/RP", Sp, Random, false, "sp-rp"),
+            RowName::SpSp => ("SP/SP", Sp, Shortest, false, "sp-sp"),
+            RowName::SpAp => ("SP/AP", Sp, Active, false, "sp-ap"),
+            RowName::ApAp => ("AP/AP", Ap, Active, false, "ap-ap"),
+            RowName::ApPpStar => ("AP/PP*", Ap, Active, true, "ap-ppstar"),
+        };
+        RowDef {
+            name,
+            train,
+            test,
+            replicated,
+            predictions_dir,
+        }
+    }
+
     /// Whether the row is one of Table 1's seven (AP/PP* only feeds the controls).
     pub fn in_table1(self) -> bool {
         self != RowName::ApPpStar
@@ -54,16 +169,7 @@ impl RowName {
 
     /// Short name, as in `rows.json`: `SP/PP*`.
     pub fn name(self) -> &'static str {
-        match self {
-            RowName::PpPp => "PP/PP",
-            RowName::SpPp => "SP/PP",
-            RowName::SpPpStar => "SP/PP*",
-            RowName::SpRp => "SP/RP",
-            RowName::SpSp => "SP/SP",
-            RowName::SpAp => "SP/AP",
-            RowName::ApAp => "AP/AP",
-            RowName::ApPpStar => "AP/PP*",
-        }
+        self.def().name
     }
 
     /// Parses a short name.
@@ -71,52 +177,54 @@ impl RowName {
         Self::ALL.into_iter().find(|r| r.name() == s)
     }
 
-    /// The training path as the paper writes it.
-    pub fn train(self) -> &'static str {
-        match self {
-            RowName::PpPp => "Passive",
-            RowName::ApAp | RowName::ApPpStar => "ActivePath",
-            _ => "ShortestPath",
-        }
+    /// The trained model the row tests.
+    pub fn train_run(self) -> TrainRun {
+        self.def().train
     }
 
-    /// The test path as the paper writes it.
+    /// The test paths the row's model is run on.
+    pub fn test_paths(self) -> RowPaths {
+        self.def().test
+    }
+
+    /// The predictions folder `evr reproduce` writes for the row (`pp-pp`, `sp-ppstar`, …).
+    pub fn predictions_dir(self) -> &'static str {
+        self.def().predictions_dir
+    }
+
+    /// The training path as the paper writes it.
+    pub fn train(self) -> &'static str {
+        self.train_run().paths().paper()
+    }
+
+    /// The test path as the paper writes it (`Passive*` where frame 0 is replicated).
     pub fn test(self) -> &'static str {
-        match self {
-            RowName::PpPp | RowName::SpPp => "Passive",
-            RowName::SpPpStar | RowName::ApPpStar => "Passive*",
-            RowName::SpRp => "RandomPath",
-            RowName::SpSp => "ShortestPath",
-            RowName::SpAp | RowName::ApAp => "ActivePath",
+        if self.replicated() {
+            "Passive*"
+        } else {
+            self.test_paths().paper()
         }
     }
 
     /// The stored path kind the row's predictions must come from.
     pub fn test_kind(self) -> PathKind {
-        match self {
-            RowName::SpRp => PathKind::Random,
-            RowName::SpAp | RowName::ApAp | RowName::ApPpStar => PathKind::Active,
-            _ => PathKind::Shortest,
-        }
+        self.test_paths().kind()
     }
 
     /// Whether the model saw frame 0 repeated (the PP* view).
     pub fn replicated(self) -> bool {
-        matches!(self, RowName::SpPpStar | RowName::ApPpStar)
+        self.def().replicated
     }
 
     /// A passive test without replication sees one frame: only step 0 exists, and it is the
     /// row's prediction at every step (an agent that does not move learns nothing more).
     pub fn single_frame(self) -> bool {
-        matches!(self, RowName::PpPp | RowName::SpPp)
+        self.test_paths() == RowPaths::Passive && !self.replicated()
     }
 
     /// Whether the agent moves at test time (the paper's lower block of rows).
     pub fn moves(self) -> bool {
-        matches!(
-            self,
-            RowName::SpRp | RowName::SpSp | RowName::SpAp | RowName::ApAp
-        )
+        self.test_paths() != RowPaths::Passive && !self.replicated()
     }
 }
 
@@ -645,6 +753,18 @@ impl Evaluation {
     }
 }
 
+/// What an evaluation computed: the aggregates, every scored prediction, and the truth
+/// they were scored against (what `results` writes).
+#[derive(Debug, Clone)]
+pub struct Computed {
+    /// The aggregates.
+    pub evaluation: Evaluation,
+    /// Scored predictions per row (episode level, every step).
+    pub scored: Vec<(RowName, Vec<ScoredStep>)>,
+    /// The ground truth of the evaluated split.
+    pub truth: SplitTruth,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -929,5 +1049,92 @@ mod tests {
         assert_eq!(c[2].instances, 1);
         // At step 0 the step controls are empty, so left out.
         assert_eq!(controls(&rows, 0, &Bootstrap::default()).len(), 1);
+    }
+
+    #[test]
+    fn row_definitions_give_the_paper_labels_views_and_folders() {
+        // (row, train, test, stored kind, single frame, moves, predictions folder)
+        let want = [
+            (
+                "PP/PP", "Passive", "Passive", "shortest", true, false, "pp-pp",
+            ),
+            (
+                "SP/PP",
+                "ShortestPath",
+                "Passive",
+                "shortest",
+                true,
+                false,
+                "sp-pp",
+            ),
+            (
+                "SP/PP*",
+                "ShortestPath",
+                "Passive*",
+                "shortest",
+                false,
+                false,
+                "sp-ppstar",
+            ),
+            (
+                "SP/RP",
+                "ShortestPath",
+                "RandomPath",
+                "random",
+                false,
+                true,
+                "sp-rp",
+            ),
+            (
+                "SP/SP",
+                "ShortestPath",
+                "ShortestPath",
+                "shortest",
+                false,
+                true,
+                "sp-sp",
+            ),
+            (
+                "SP/AP",
+                "ShortestPath",
+                "ActivePath",
+                "active",
+                false,
+                true,
+                "sp-ap",
+            ),
+            (
+                "AP/AP",
+                "ActivePath",
+                "ActivePath",
+                "active",
+                false,
+                true,
+                "ap-ap",
+            ),
+            (
+                "AP/PP*",
+                "ActivePath",
+                "Passive*",
+                "active",
+                false,
+                false,
+                "ap-ppstar",
+            ),
+        ];
+        for (r, w) in RowName::ALL.into_iter().zip(want) {
+            let got = (
+                r.name(),
+                r.train(),
+                r.test(),
+                r.test_kind().name(),
+                r.single_frame(),
+                r.moves(),
+                r.predictions_dir(),
+            );
+            assert_eq!(got, w);
+            assert_eq!(RowName::from_name(r.name()), Some(r));
+            assert_eq!(r.replicated(), r.name().ends_with('*'));
+        }
     }
 }

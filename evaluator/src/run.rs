@@ -4,8 +4,8 @@
 use crate::bootstrap::Bootstrap;
 use crate::error::{Error, Result};
 use crate::paper_figures::{PathSet, load_trajectories};
-use crate::predictions::{ScoredStep, SplitTruth, load_truth, score_records};
-use crate::protocol::{self, DEFAULT_PAIRS, Evaluation, RowName};
+use crate::predictions::{SplitTruth, load_truth, score_records};
+use crate::protocol::{self, Computed, DEFAULT_PAIRS, Evaluation, RowName};
 use evr_generator::profile::Split;
 use evr_generator::shards::manifest::sha256_file;
 use evr_generator::shards::{MANIFEST_FILE, Manifest, PathKind, PredictionRecord, read_file};
@@ -17,23 +17,62 @@ pub const RUN_FILE: &str = "rows.json";
 /// The output folder inside a run directory.
 pub const RESULTS_DIR: &str = "results";
 
-/// `rows.json` as written.
-#[derive(Debug, Deserialize)]
+/// `rows.json`, the run file (`docs/evaluation.md`): what `evr reproduce` writes and
+/// `evr eval` reads. Relative paths are taken from the run directory; [`parse_run`] checks
+/// the fields and resolves them into a [`RunSpec`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RunFile {
-    data: Option<PathBuf>,
-    rows: Vec<RowEntry>,
-    pairs: Option<Vec<[String; 2]>>,
-    #[serde(default)]
-    bootstrap: Bootstrap,
-    rollout: Option<PathBuf>,
+pub struct RunFile {
+    /// Dataset directory (holding `dataset.json`); may be left to `evr eval --data`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data: Option<PathBuf>,
+    /// The rollout directory whose active paths the path figures show.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollout: Option<PathBuf>,
+    /// The rows, each a name of [`RowName`] and its predictions table.
+    pub rows: Vec<RunRow>,
+    /// Paired differences `[a, b]` (`a − b`); default [`DEFAULT_PAIRS`] of the rows present.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pairs: Option<Vec<[String; 2]>>,
+    /// Interval settings (left out when they are [`Bootstrap::default`]).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub bootstrap: Bootstrap,
 }
 
-#[derive(Debug, Deserialize)]
+fn is_default(b: &Bootstrap) -> bool {
+    *b == Bootstrap::default()
+}
+
+/// One row of `rows.json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RowEntry {
-    name: String,
-    predictions: PathBuf,
+pub struct RunRow {
+    /// The row's short name ([`RowName::name`]: `SP/PP*`).
+    pub name: String,
+    /// Its predictions table.
+    pub predictions: PathBuf,
+}
+
+impl RunRow {
+    /// The entry of `row`, its predictions at `predictions`.
+    pub fn new(row: RowName, predictions: impl Into<PathBuf>) -> RunRow {
+        RunRow {
+            name: row.name().into(),
+            predictions: predictions.into(),
+        }
+    }
+}
+
+/// Writes `f` as `DIR/rows.json` (pretty JSON, through a temporary file and a rename); returns
+/// the path written.
+pub fn write_run(dir: &Path, f: &RunFile) -> Result<PathBuf> {
+    let path = dir.join(RUN_FILE);
+    let text = serde_json::to_string_pretty(f).map_err(|e| Error::Output {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    evr_generator::error::write_atomic(&path, format!("{text}\n").as_bytes())?;
+    Ok(path)
 }
 
 /// One Table 1 row of a run: its name and predictions file.
@@ -149,18 +188,6 @@ pub fn load_run(dir: &Path, data: Option<&Path>) -> Result<RunSpec> {
         message: format!("cannot read: {e}"),
     })?;
     parse_run(&text, dir, data, &path)
-}
-
-/// What an evaluation computed: the aggregates, every scored prediction, and the truth
-/// they were scored against.
-#[derive(Debug, Clone)]
-pub struct Computed {
-    /// The aggregates.
-    pub evaluation: Evaluation,
-    /// Scored predictions per row (episode level, every step).
-    pub scored: Vec<(RowName, Vec<ScoredStep>)>,
-    /// The ground truth of the evaluated split.
-    pub truth: SplitTruth,
 }
 
 /// Scores and aggregates a run at `step` (default: the episodes' last step T).
@@ -424,5 +451,48 @@ mod tests {
             e.starts_with("/nonexistent-run/rows.json: cannot read: "),
             "{e}"
         );
+    }
+
+    #[test]
+    fn run_file_is_written_in_the_documented_form_and_read_back() {
+        let dir = std::env::temp_dir().join(format!("evr-run-file-{}", std::process::id()));
+        let f = RunFile {
+            data: Some(".".into()),
+            rollout: Some("rollouts/test".into()),
+            rows: vec![
+                RunRow::new(RowName::PpPp, "predictions/pp-pp/a.parquet"),
+                RunRow::new(RowName::SpPpStar, "predictions/sp-ppstar/b.parquet"),
+            ],
+            pairs: None,
+            bootstrap: Bootstrap::default(),
+        };
+        let path = write_run(&dir, &f).unwrap();
+        assert_eq!(path, dir.join(RUN_FILE));
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text,
+            r#"{
+  "data": ".",
+  "rollout": "rollouts/test",
+  "rows": [
+    {
+      "name": "PP/PP",
+      "predictions": "predictions/pp-pp/a.parquet"
+    },
+    {
+      "name": "SP/PP*",
+      "predictions": "predictions/sp-ppstar/b.parquet"
+    }
+  ]
+}
+"#
+        );
+        assert_eq!(serde_json::from_str::<RunFile>(&text).unwrap(), f);
+        let s = load_run(&dir, None).unwrap();
+        assert_eq!(s.data, dir.join("."));
+        assert_eq!(s.rollout, Some(dir.join("rollouts/test")));
+        let rows: Vec<RowName> = s.rows.iter().map(|r| r.row).collect();
+        assert_eq!(rows, [RowName::PpPp, RowName::SpPpStar]);
+        std::fs::remove_dir_all(&dir).ok();
     }
 }
