@@ -106,7 +106,10 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
         .unwrap_or(batch)
         .min(batch);
     if micro == 0 {
-        return Err(Error::Shape("--micro-batch 0: want at least 1".into()));
+        return Err(Error::Options {
+            option: "--micro-batch 0".into(),
+            message: "want at least 1".into(),
+        });
     }
     let index = EpisodeIndex::open(&o.data, Split::Train, View::of(Paths::Shortest))?;
     let frames_per_episode = index.frames_per_sample();
@@ -205,7 +208,7 @@ pub fn plan(
 ) -> Result<(Plan, Vec<StepMeasurement>)> {
     let peak = |m: &StepMeasurement| {
         m.peak_rss_bytes.ok_or_else(|| {
-            Error::Shape("no peak memory reading (/proc/self/status has no VmHWM)".into())
+            Error::Measurement("no peak memory reading (/proc/self/status has no VmHWM)".into())
         })
     };
     let one = measure(1)?;

@@ -135,7 +135,10 @@ fn shape_err<T>(what: &str, got: &Tensor, want: &str) -> Result<T> {
 impl TemporalMaskRcnn {
     /// Builds the model in `vs` (random init) and freezes `backbone.freeze_at` stages.
     pub fn new(vs: &nn::VarStore, cfg: &ModelConfig) -> Result<TemporalMaskRcnn> {
-        cfg.validate().map_err(Error::Shape)?;
+        cfg.validate().map_err(|message| Error::InvalidConfig {
+            config: "model",
+            message,
+        })?;
         let root = vs.root();
         let backbone = ResNetC4::new(&(&root / "backbone"), cfg);
         let gru = ConvGru::new(

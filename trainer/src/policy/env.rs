@@ -167,7 +167,7 @@ impl Worker {
             let f = self.render(j.world, &ctx.camera, j.pose, reset.then_some(j.object_id))?;
             if reset {
                 let m = f.target.as_ref().ok_or_else(|| {
-                    Error::Shape("frame 0 rendered without the target's masks".into())
+                    Error::Env("frame 0 rendered without the target's masks".into())
                 })?;
                 gt_masks.push(m.amodal.clone());
             }
@@ -205,7 +205,7 @@ impl Worker {
         let state = self
             .pstate
             .take()
-            .ok_or_else(|| Error::Shape("step before reset".into()))?;
+            .ok_or_else(|| Error::Env("step before reset".into()))?;
         let (state, pred) = self.perception.step(&state, &x, &self.b0)?;
         self.pstate = Some(state);
         let rows = rows_on_canvas(&pred, &input, &ctx.canvas)?;
@@ -488,8 +488,12 @@ impl VecEnv {
                 handles
                     .into_iter()
                     .map(|h| {
-                        h.join()
-                            .unwrap_or_else(|_| Err(Error::Shape("an env worker panicked".into())))
+                        h.join().unwrap_or_else(|p| {
+                            Err(Error::Worker {
+                                worker: "an env worker".into(),
+                                panic: crate::panic_message(p.as_ref()),
+                            })
+                        })
                     })
                     .collect()
             })
@@ -549,7 +553,7 @@ impl VecEnv {
         lookahead: Option<Lookahead<'_>>,
     ) -> Result<Observation> {
         if instances.is_empty() {
-            return Err(Error::Shape("reset with no instances".into()));
+            return Err(Error::Env("reset with no instances".into()));
         }
         let mut episodes = Vec::with_capacity(instances.len());
         for inst in instances {
@@ -619,7 +623,7 @@ impl VecEnv {
         lookahead: Option<Lookahead<'_>>,
     ) -> Result<StepOutcome> {
         if actions.len() != self.episodes.len() {
-            return Err(Error::Shape(format!(
+            return Err(Error::Env(format!(
                 "{} actions for {} episodes",
                 actions.len(),
                 self.episodes.len()
@@ -629,7 +633,7 @@ impl VecEnv {
         let mut collided = Vec::with_capacity(actions.len());
         for (e, &a) in self.episodes.iter_mut().zip(actions) {
             if e.steps >= t {
-                return Err(Error::Shape(format!(
+                return Err(Error::Env(format!(
                     "{}: the episode has ended (T = {t})",
                     e.inst.instance_id
                 )));

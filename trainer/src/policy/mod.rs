@@ -70,7 +70,7 @@ pub fn play(
     if let Chooser::Given(paths) = &chooser
         && (paths.len() != n || paths.iter().any(|p| p.len() < t_max))
     {
-        return Err(crate::Error::Shape(format!(
+        return Err(crate::Error::Env(format!(
             "{} given paths for {n} episodes; each needs T = {t_max} actions",
             paths.len()
         )));
@@ -86,7 +86,7 @@ pub fn play(
     // `net::tests`).
     let forward = |obs: &Tensor, st: &net::PolicyState, overlapped: bool, policy_s: &mut f64| {
         let p = net.ok_or_else(|| {
-            crate::Error::Shape("greedy or sampled actions need a policy network".into())
+            crate::Error::Env("greedy or sampled actions need a policy network".into())
         })?;
         let t0 = Instant::now();
         let restore = overlapped.then(|| {
@@ -154,7 +154,7 @@ pub fn play(
                 idx.into_iter().map(|i| Action::ALL[i]).collect()
             }
             _ => {
-                return Err(crate::Error::Shape(
+                return Err(crate::Error::Env(
                     "greedy or sampled actions need a policy network".into(),
                 ));
             }
@@ -200,8 +200,12 @@ pub fn shortest_actions(
                 .shortest_actions
                 .iter()
                 .map(|&a| {
-                    Action::from_index(a).ok_or_else(|| {
-                        crate::Error::Shape(format!("{}: action index {a}", i.instance_id))
+                    Action::from_index(a).ok_or_else(|| crate::Error::Instance {
+                        instance: i.instance_id.clone(),
+                        message: format!(
+                            "shortest-path action index {a} is not one of the {} actions",
+                            Action::ALL.len()
+                        ),
                     })
                 })
                 .collect::<Result<_>>()?;

@@ -37,9 +37,10 @@ pub struct PolicyState {
 impl PolicyNet {
     /// Builds the network in `vs` (random init).
     pub fn new(vs: &nn::VarStore, cfg: &PolicyConfig) -> Result<PolicyNet> {
-        let (c, h, w) = cfg
-            .feature_size()
-            .ok_or_else(|| Error::Shape(format!("policy input {:?} too small", cfg.input)))?;
+        let (c, h, w) = cfg.feature_size().ok_or_else(|| Error::InvalidConfig {
+            config: "policy",
+            message: format!("field `input`: {:?} is too small", cfg.input),
+        })?;
         let root = vs.root() / "policy";
         let mut blocks = Vec::with_capacity(4);
         let mut cin = CHANNELS;

@@ -204,6 +204,13 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
     }
 }
 
+fn json_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Json {
+        path: path.into(),
+        message: e.to_string(),
+    }
+}
+
 /// Starts a stage-2 run in `opts.out` (which must not hold one already).
 pub fn train(opts: &PolicyTrainOptions, progress: bool) -> Result<PolicyTrainReport> {
     if opts.out.join("run.json").exists() {
@@ -233,8 +240,8 @@ pub fn resume(dir: &Path, progress: bool) -> Result<PolicyTrainReport> {
 pub fn read_run(dir: &Path) -> Result<PolicyTrainOptions> {
     let path = dir.join("run.json");
     let text = std::fs::read_to_string(&path)
-        .map_err(|e| io_err(&path, format!("{e} (not a run directory?)")))?;
-    serde_json::from_str(&text).map_err(|e| io_err(&path, e))
+        .map_err(|e| json_err(&path, format!("{e} (not a run directory?)")))?;
+    serde_json::from_str(&text).map_err(|e| json_err(&path, e))
 }
 
 /// Whether `dir` holds a stage-2 run (its `run.json` names a perception).
@@ -466,9 +473,9 @@ fn run(
         .create(true)
         .append(true)
         .open(&metrics_path)
-        .map_err(|e| io_err(&metrics_path, e))?;
+        .map_err(|e| json_err(&metrics_path, e))?;
     let mut log = |v: serde_json::Value| -> Result<()> {
-        writeln!(metrics, "{v}").map_err(|e| io_err(&metrics_path, e))
+        writeln!(metrics, "{v}").map_err(|e| json_err(&metrics_path, e))
     };
 
     let bar = crate::train::progress_bar(progress, updates, pos.step);
@@ -704,7 +711,7 @@ fn trim_metrics(path: &Path, step: u64) -> Result<()> {
         })
         .map(|l| format!("{l}\n"))
         .collect();
-    std::fs::write(path, kept).map_err(|e| io_err(path, e))
+    std::fs::write(path, kept).map_err(|e| json_err(path, e))
 }
 
 /// Loads a trained policy (a checkpoint, or a run directory's best) with its config.

@@ -139,13 +139,17 @@ pub fn parse_device(s: &str) -> Result<Device> {
             Some(n) if tch::Cuda::is_available() && n < tch::Cuda::device_count() as usize => {
                 Ok(Device::Cuda(n))
             }
-            _ if s.starts_with("cuda") => Err(Error::Shape(format!(
-                "device {s}: this libtorch sees no such CUDA device (it is {})",
-                crate::device::describe()
-            ))),
-            _ => Err(Error::Shape(format!(
-                "device {s}: want cpu, cuda or cuda:N"
-            ))),
+            _ if s.starts_with("cuda") => Err(Error::Device {
+                name: s.into(),
+                message: format!(
+                    "this libtorch sees no such CUDA device (it is {})",
+                    crate::device::describe()
+                ),
+            }),
+            _ => Err(Error::Device {
+                name: s.into(),
+                message: "want cpu, cuda or cuda:N".into(),
+            }),
         },
     }
 }
@@ -166,14 +170,16 @@ pub fn run_dir_of(ckpt: &Path) -> Option<&Path> {
 
 /// Writes `value` as pretty JSON to `path` through a `.tmp` file and a rename.
 pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| Error::Shape(e.to_string()))?;
+    let json_err = |message: String| Error::Json {
+        path: path.into(),
+        message,
+    };
+    let text = serde_json::to_string_pretty(value)
+        .map_err(|e| json_err(format!("cannot serialise: {e}")))?;
     let tmp = PathBuf::from(format!("{}.tmp", path.display()));
     std::fs::write(&tmp, text + "\n")
         .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| Error::Data {
-            path: path.into(),
-            message: e.to_string(),
-        })
+        .map_err(|e| json_err(e.to_string()))
 }
 
 /// Name of the file a finished run's report is written to (what `evr reproduce` checks).
@@ -221,11 +227,11 @@ pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
 /// Continues the run in `dir` from its last checkpoint (or starts it if it has none yet).
 pub fn resume(dir: &Path, progress: bool) -> Result<TrainReport> {
     let run_json = dir.join("run.json");
-    let text = std::fs::read_to_string(&run_json).map_err(|e| Error::Data {
+    let text = std::fs::read_to_string(&run_json).map_err(|e| Error::Json {
         path: run_json.clone(),
         message: format!("{e} (not a run directory?)"),
     })?;
-    let opts: TrainOptions = serde_json::from_str(&text).map_err(|e| Error::Data {
+    let opts: TrainOptions = serde_json::from_str(&text).map_err(|e| Error::Json {
         path: run_json.clone(),
         message: e.to_string(),
     })?;
@@ -299,7 +305,7 @@ fn trim_metrics(path: &Path, pos: &Position) -> Result<()> {
     if !out.is_empty() {
         out.push('\n');
     }
-    std::fs::write(path, out).map_err(|e| Error::Data {
+    std::fs::write(path, out).map_err(|e| Error::Json {
         path: path.into(),
         message: e.to_string(),
     })
@@ -308,11 +314,9 @@ fn trim_metrics(path: &Path, pos: &Position) -> Result<()> {
 fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> Result<TrainReport> {
     let started = Instant::now();
     let device = parse_device(&opts.device)?;
-    let paths = Paths::from_name(&opts.paths).ok_or_else(|| {
-        Error::Shape(format!(
-            "paths {}: want passive, shortest, random or active",
-            opts.paths
-        ))
+    let paths = Paths::from_name(&opts.paths).ok_or_else(|| Error::Options {
+        option: format!("--paths {}", opts.paths),
+        message: "want passive, shortest, random or active".into(),
     })?;
     if opts.threads > 0 {
         tch::set_num_threads(opts.threads as i32);
@@ -328,9 +332,10 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
             checkpoint::load(&checkpoint_path(from), &vs, None)?;
         }
         (Stage::Three, None, _) => {
-            return Err(Error::Shape(
-                "stage 3 needs --from CKPT (a stage-1 run)".into(),
-            ));
+            return Err(Error::Options {
+                option: "--stage 3".into(),
+                message: "needs --from CKPT (a stage-1 run)".into(),
+            });
         }
         (Stage::One, _, Some(w)) => {
             model.load_backbone(&vs, w)?;
@@ -370,12 +375,12 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
         .create(true)
         .append(true)
         .open(&metrics_path)
-        .map_err(|e| Error::Data {
+        .map_err(|e| Error::Json {
             path: metrics_path.clone(),
             message: e.to_string(),
         })?;
     let mut log = |v: serde_json::Value| -> Result<()> {
-        writeln!(metrics, "{v}").map_err(|e| Error::Data {
+        writeln!(metrics, "{v}").map_err(|e| Error::Json {
             path: metrics_path.clone(),
             message: e.to_string(),
         })
@@ -401,10 +406,11 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
             sgd.zero_grad();
             let l = step::accumulate(&model, &frames, &batch.b0, &batch.targets, micro).map_err(
                 |e| match e {
-                    Error::Shape(m) if m.starts_with("loss is") => Error::Shape(format!(
-                        "{m} at step {} (epoch {}): lower the learning rate",
-                        pos.step, pos.epoch
-                    )),
+                    Error::Diverged { loss, .. } => Error::Diverged {
+                        step: Some(pos.step),
+                        epoch: Some(pos.epoch),
+                        loss,
+                    },
                     e => e,
                 },
             )?;

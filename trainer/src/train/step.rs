@@ -52,7 +52,11 @@ pub fn accumulate(
         let out = model.forward_train(&frames(start, n)?, &b0_i, &targets_i, true)?;
         let total = out.losses.total.double_value(&[]);
         if !total.is_finite() {
-            return Err(Error::Shape(format!("loss is {total}")));
+            return Err(Error::Diverged {
+                step: None,
+                epoch: None,
+                loss: total,
+            });
         }
         // The whole batch at once backpropagates the loss as it is (bit-identical to a run
         // without micro-batches); a part is weighted by its share.
