@@ -22,8 +22,18 @@ use std::path::{Path, PathBuf};
 mod svg;
 pub use svg::SvgBackend;
 
-/// The steps whose action distribution the paper shows (those past T are left out).
-pub const ACTION_STEPS: [u32; 5] = [1, 3, 5, 7, 10];
+/// The steps whose action distribution the paper shows (`actions::REPORTED_STEPS`, as the
+/// step numbers of the predictions tables).
+pub const ACTION_STEPS: [u32; 5] = {
+    let s = evr_generator::actions::REPORTED_STEPS;
+    [
+        s[0] as u32,
+        s[1] as u32,
+        s[2] as u32,
+        s[3] as u32,
+        s[4] as u32,
+    ]
+};
 
 /// The panels of the category figure: the paper's mean of the first three metrics, then each
 /// metric on its own.

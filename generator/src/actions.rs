@@ -1,6 +1,11 @@
 //! The agent's six actions (spec §3): four translations in the agent's frame and two turns.
 use serde::{Deserialize, Serialize};
 
+/// The steps (1-based: after action t) at which the paper shows the distribution of the
+/// actions taken (its figure `fig:action_dist`): the policy's validation report and the evaluator's figure both
+/// use them; steps past T are left out.
+pub const REPORTED_STEPS: [usize; 5] = [1, 3, 5, 7, 10];
+
 /// One primitive action; the discriminant is the action index used in shards and by the policy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -29,8 +29,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
-/// Steps whose action distributions are reported (1-based, as the paper's figure).
-pub const REPORTED_STEPS: [usize; 5] = [1, 3, 5, 7, 10];
+pub use evr_generator::actions::REPORTED_STEPS;
 
 /// Everything a stage-2 run is started with; stored as `run.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
