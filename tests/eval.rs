@@ -10,28 +10,16 @@ use evr_generator::shards::{
     RolloutInfo, ShardWriter, WriterOptions,
 };
 use serde_json::Value;
+mod common;
+use common::{run as evr, tmp};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 /// Instances per split of the synthetic dataset.
 const PER_SPLIT: usize = 4;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn evr(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_evr"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run evr")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("evr-eval-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 /// How a hand-made prediction relates to the truth.

@@ -11,7 +11,6 @@ use crate::error::Result;
 use evr_generator::profile::Split;
 use evr_generator::shards::TableKind;
 use evr_generator::shards::manifest::Manifest;
-use evr_generator::shards::read::read_file;
 use evr_generator::shards::schema::columns::{episode_columns, instance_columns};
 use evr_generator::shards::schema::{EpisodeRecord, InstanceRecord, hf_yaml_features};
 use std::fmt::Write as _;
@@ -60,20 +59,18 @@ fn facts(dir: &Path, m: &Manifest) -> Result<Facts> {
     let mut houses = Vec::new();
     for split in Split::ALL {
         let mut ids: Vec<String> = Vec::new();
-        for f in m.files_of(TableKind::Instances, split) {
-            for r in read_file::<InstanceRecord>(&dir.join(&f.name))? {
-                dataset_stats::add(&mut stats, &r);
-                instances += 1;
-                let a = r.amodal_box;
-                if a.x0 <= -b || a.y0 <= -b || a.x1 >= w + b || a.y1 >= h + b {
-                    canvas_cut += 1;
-                }
-                distance_m = (
-                    distance_m.0.min(r.distance_m),
-                    distance_m.1.max(r.distance_m),
-                );
-                ids.push(r.house_id);
+        for r in m.read_instances(dir, split)? {
+            dataset_stats::add(&mut stats, &r);
+            instances += 1;
+            let a = r.amodal_box;
+            if a.x0 <= -b || a.y0 <= -b || a.x1 >= w + b || a.y1 >= h + b {
+                canvas_cut += 1;
             }
+            distance_m = (
+                distance_m.0.min(r.distance_m),
+                distance_m.1.max(r.distance_m),
+            );
+            ids.push(r.house_id);
         }
         ids.sort();
         ids.dedup();

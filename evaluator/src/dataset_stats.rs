@@ -4,9 +4,7 @@
 use crate::error::Result;
 use evr_generator::categories::Category;
 use evr_generator::profile::Split;
-use evr_generator::shards::TableKind;
 use evr_generator::shards::manifest::Manifest;
-use evr_generator::shards::read::read_file;
 use evr_generator::shards::schema::{Difficulty, InstanceRecord};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -62,10 +60,8 @@ fn fraction([e, h]: [u64; 2]) -> f64 {
 pub fn read(dir: &Path) -> Result<DatasetStats> {
     let m = Manifest::load_dir(dir)?;
     let mut out = DatasetStats::new();
-    for f in m.files.iter().filter(|f| f.table == TableKind::Instances) {
-        for r in read_file::<InstanceRecord>(&dir.join(&f.name))? {
-            add(&mut out, &r);
-        }
+    for r in m.read_all_instances(dir)? {
+        add(&mut out, &r);
     }
     Ok(out)
 }

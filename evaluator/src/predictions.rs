@@ -12,7 +12,7 @@ use evr_generator::mask::Mask;
 use evr_generator::profile::Split;
 use evr_generator::shards::{
     Difficulty, EpisodeRecord, InstanceRecord, Manifest, PathKind, PredictionRecord, Rle,
-    ShardReader, TableKind, read_file,
+    ShardReader, TableKind,
 };
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -71,12 +71,11 @@ pub fn load_truth(dir: &Path, manifest: &Manifest, split: Split) -> Result<Split
         path: dir.to_path_buf(),
         message,
     };
-    let mut rows = BTreeMap::new();
-    for f in manifest.files_of(TableKind::Instances, split) {
-        for r in read_file::<InstanceRecord>(&dir.join(&f.name))? {
-            rows.insert(r.instance_id.clone(), r);
-        }
-    }
+    let rows: BTreeMap<String, InstanceRecord> = manifest
+        .read_instances(dir, split)?
+        .into_iter()
+        .map(|r| (r.instance_id.clone(), r))
+        .collect();
     let mut masks: BTreeMap<String, (Rle, Rle)> = BTreeMap::new();
     for f in manifest.files_of(TableKind::Episodes, split) {
         let path = dir.join(&f.name);

@@ -31,9 +31,7 @@ use evr_generator::categories::Category;
 use evr_generator::dataset::Progress;
 use evr_generator::profile::Split;
 use evr_generator::shards::manifest::sha256_file;
-use evr_generator::shards::{
-    Difficulty, InstanceRecord, MANIFEST_FILE, Manifest, TableKind, read_file,
-};
+use evr_generator::shards::{Difficulty, InstanceRecord, MANIFEST_FILE, Manifest};
 use evr_generator::world::World;
 use preds::RowPreds;
 use rayon::prelude::*;
@@ -101,12 +99,7 @@ pub fn write_site(o: &BrowseOptions, progress: &dyn Progress) -> Result<SiteRepo
     let manifest = Manifest::load_dir(&o.data)?;
     let canvas = Canvas::of(&manifest.profile.camera);
     let steps = manifest.profile.nav.steps;
-    let mut all = Vec::new();
-    for split in Split::ALL {
-        for f in manifest.files_of(TableKind::Instances, split) {
-            all.extend(read_file::<InstanceRecord>(&o.data.join(&f.name))?);
-        }
-    }
+    let all = manifest.read_all_instances(&o.data)?;
     let total = all.len();
     let selected = select(all, o)?;
     let slugs = page_names(&selected)?;

@@ -1,9 +1,9 @@
 //! `dataset.json`: what a dataset directory holds (profile, seed, schema and generator
 //! versions, every shard file with rows, bytes and sha256) and the check that the files on
 //! disk are exactly those.
-use super::read::read_file_info;
-use super::schema::SCHEMA_VERSION;
+use super::read::{read_file, read_file_info};
 pub use super::schema::TableKind;
+use super::schema::{InstanceRecord, SCHEMA_VERSION};
 use crate::error::{Error, Result, write_atomic};
 use crate::profile::{Profile, Split};
 use serde::{Deserialize, Serialize};
@@ -97,6 +97,25 @@ impl Manifest {
         self.files
             .iter()
             .filter(move |f| f.table == table && f.split == split)
+    }
+
+    /// The instance rows of `split` of the dataset in `dir` (this manifest's), in table order:
+    /// the one reader of the instance tables.
+    pub fn read_instances(&self, dir: &Path, split: Split) -> Result<Vec<InstanceRecord>> {
+        let mut rows = Vec::new();
+        for f in self.files_of(TableKind::Instances, split) {
+            rows.extend(read_file::<InstanceRecord>(&dir.join(&f.name))?);
+        }
+        Ok(rows)
+    }
+
+    /// The instance rows of every split (train, val, test), in table order.
+    pub fn read_all_instances(&self, dir: &Path) -> Result<Vec<InstanceRecord>> {
+        let mut rows = Vec::new();
+        for split in Split::ALL {
+            rows.extend(self.read_instances(dir, split)?);
+        }
+        Ok(rows)
     }
 
     /// Parses a manifest from JSON text; `origin` names it in errors.

@@ -9,7 +9,6 @@ use evr_generator::categories::Category;
 use evr_generator::profile::Split;
 use evr_generator::shards::{
     Difficulty, EpisodeRecord, InstanceRecord, Manifest, PathKind, ShardReader, TableKind,
-    read_file,
 };
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -81,10 +80,7 @@ fn data_err(path: &Path, message: impl Into<String>) -> Error {
 /// The manifest of the dataset in `dir` and the instance rows of `split`, in table order.
 pub fn read_instances(dir: &Path, split: Split) -> Result<(Manifest, Vec<InstanceRecord>)> {
     let manifest = Manifest::load_dir(dir)?;
-    let mut rows = Vec::new();
-    for f in manifest.files_of(TableKind::Instances, split) {
-        rows.extend(read_file::<InstanceRecord>(&dir.join(&f.name))?);
-    }
+    let rows = manifest.read_instances(dir, split)?;
     Ok((manifest, rows))
 }
 
