@@ -3,7 +3,7 @@
 mod common;
 use common::{evr, ok, run, tmp};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::OnceLock;
 
 /// The reference: one uninterrupted single-machine run.
@@ -296,18 +296,9 @@ fn doctor_mask(dir: &Path, name: &str) {
 
 /// Runs `tests/python/<script> <dir>` with the project's Python, asserts success, returns
 /// stdout.
-fn python(script: &str, dir: &Path) -> String {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let py = std::env::var_os("EVR_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join(".deps/venv/bin/python"));
-    assert!(
-        py.exists(),
-        "no Python at {} — run scripts/setup.sh",
-        py.display()
-    );
-    let o = Command::new(&py)
-        .arg(root.join("tests/python").join(script))
+fn python_script(script: &str, dir: &Path) -> String {
+    let o = common::python()
+        .arg(Path::new("tests/python").join(script))
         .arg(dir)
         .output()
         .unwrap();
@@ -322,7 +313,7 @@ fn python(script: &str, dir: &Path) -> String {
 
 #[test]
 fn python_reads_the_generated_dataset() {
-    python("read_shards.py", reference());
+    python_script("read_shards.py", reference());
 }
 
 /// The card `evr generate` writes is what `datasets` needs: `load_dataset(DIR, "episodes")`
@@ -335,7 +326,7 @@ fn the_dataset_card_loads_with_hugging_face_datasets() {
     assert!(r.join("stats/figure3.png").is_file(), "the card's figure");
     let text = String::from_utf8(card.clone()).unwrap();
     assert!(text.starts_with("---\npretty_name:") && text.contains("arXiv:1904.04404"));
-    let out = python("load_card.py", r);
+    let out = python_script("load_card.py", r);
     let got: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
     let m = evr_generator::shards::manifest::Manifest::load_dir(r).unwrap();
     let rows = |table: &str, split: &str| -> u64 {

@@ -13,7 +13,6 @@ use serde_json::Value;
 mod common;
 use common::{run as evr, tmp};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Instances per split of the synthetic dataset.
 const PER_SPLIT: usize = 4;
@@ -299,15 +298,7 @@ fn eval_recomputes_table1_from_saved_predictions() {
 
     // Every scored prediction is in scores.parquet, readable by pyarrow.
     let rows_expected = PER_SPLIT * (1 + 2 * (t as usize + 1) + k.len() * (t as usize + 1));
-    let py = std::env::var_os("EVR_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join(".deps/venv/bin/python"));
-    assert!(
-        py.exists(),
-        "no Python at {} — run scripts/setup.sh",
-        py.display()
-    );
-    let o = Command::new(&py)
+    let o = common::python()
         .args([
             "-c",
             "import sys, pyarrow.parquet as pq; t = pq.read_table(sys.argv[1]); \

@@ -4,7 +4,6 @@ mod common;
 use common::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 #[test]
 fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
@@ -188,17 +187,9 @@ fn check_browse(out: &Path, table1_rows: usize) {
     );
     assert!(!part.join("index.html").exists());
 
-    let py = std::env::var_os("EVR_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".deps/venv/bin/python"));
-    assert!(
-        py.exists(),
-        "no Python at {} — run scripts/setup.sh",
-        py.display()
-    );
     let shots = tmp("browse-shots");
-    let o = Command::new(&py)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/browse_site.py"))
+    let o = python()
+        .arg("tests/python/browse_site.py")
         .args([s(&site), s(out), s(&shots)])
         .args([
             "--instances",

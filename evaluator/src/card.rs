@@ -176,11 +176,8 @@ fn columns_table(cols: &[(String, &str)]) -> String {
     t
 }
 
-/// The card's text for the dataset in `dir` (reads `dataset.json` and the instance tables).
-pub fn render(dir: &Path) -> Result<String> {
-    Ok(card(dir)?.0)
-}
-
+/// The card's text for the dataset in `dir` (from `dataset.json` and the instance tables) and
+/// the statistics it shows.
 fn card(dir: &Path) -> Result<(String, DatasetStats)> {
     let m = Manifest::load_dir(dir)?;
     let f = facts(dir, &m)?;

@@ -17,6 +17,23 @@ pub fn evr() -> Command {
     c
 }
 
+/// A command running the project's Python (`$EVR_PYTHON`, else `.deps/venv/bin/python`, which
+/// `scripts/setup.sh` makes) from the repository root.
+pub fn python() -> Command {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let py = std::env::var_os("EVR_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join(".deps/venv/bin/python"));
+    assert!(
+        py.exists(),
+        "no Python at {} — run scripts/setup.sh",
+        py.display()
+    );
+    let mut c = Command::new(py);
+    c.current_dir(root);
+    c
+}
+
 /// Runs `evr args` and returns what it did (status, stdout, stderr), success or not.
 pub fn run(args: &[&str]) -> Output {
     evr().args(args).output().expect("run evr")

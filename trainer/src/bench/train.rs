@@ -137,10 +137,9 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     // allocator's first pages), no optimiser step.
     sgd.zero_grad();
     let m = micro as i64;
-    let warm = |start: usize, n: usize| frames(start, n);
     accumulate(
         &model,
-        &warm,
+        &frames,
         &first.b0.narrow(0, 0, m),
         &first.targets.narrow(0, m),
         micro,
