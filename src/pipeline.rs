@@ -7,7 +7,12 @@
 //! its last checkpoint.
 //!
 //! Layout under `OUT` (the dataset directory): `runs/{pp,sp,policy,ap}`, `rollouts/{val,test,
-//! train}`, `predictions/<row>/`, `rows.json` and `results/`.
+//! train}`, `predictions/<row>/`, `rows.json` and `results/`. With several training seeds
+//! (`--seeds N`, default the model config's `training.seeds`) the first seed is the manifest's
+//! and keeps these names; seed s of the others trains `runs/{pp,sp,ap}-seed<s>` and predicts
+//! into `predictions-seed<s>/<row>/`. The policy is trained once, on the first seed's SP model,
+//! and its rollouts serve every seed's AP run (stage 2 is the longest step; the seeds measure
+//! the perception's training noise).
 use anyhow::{Context, Result};
 use evr_evaluator::protocol::{RowName, RowPaths, TrainRun};
 use evr_evaluator::run::{RunFile, RunRow, write_run};
@@ -16,6 +21,7 @@ use evr_generator::render::RendererOptions;
 use evr_generator::shards::manifest::sha256_file;
 use evr_generator::shards::{MANIFEST_FILE, Manifest};
 use evr_trainer::data::Paths;
+use evr_trainer::model::config::{ModelConfig, WarmStart};
 use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
 use evr_trainer::policy::rollout::{RolloutOptions, rollout};
 use evr_trainer::predict::{PredictOptions, predict, stem};
@@ -38,35 +44,24 @@ pub struct PipelineOptions {
     pub device: String,
     /// Adapter selection.
     pub renderer: RendererOptions,
+    /// Training seeds per perception model (None: the model config's `training.seeds`).
+    pub seeds: Option<usize>,
 }
 
 /// The steps in order, for the progress lines.
 const STEPS: usize = 10;
 
-struct Step<'a> {
-    n: usize,
-    started: Instant,
-    what: &'a str,
-}
-
-impl Step<'_> {
-    fn begin(n: usize, what: &str) -> Step<'_> {
-        tracing::info!("[{n}/{STEPS}] {what}");
-        Step {
-            n,
-            started: Instant::now(),
-            what,
-        }
-    }
-
-    fn done(self, how: &str) {
-        tracing::info!(
-            "[{}/{STEPS}] {} {how} in {:.1} s",
-            self.n,
-            self.what,
-            self.started.elapsed().as_secs_f64()
-        );
-    }
+/// Runs step `n` of [`STEPS`], logging its start and how it ended (`f`'s answer: "kept",
+/// "trained", …) with its time.
+fn step(n: usize, what: &str, f: impl FnOnce() -> Result<String>) -> Result<()> {
+    tracing::info!("[{n}/{STEPS}] {what}");
+    let started = Instant::now();
+    let how = f()?;
+    tracing::info!(
+        "[{n}/{STEPS}] {what} {how} in {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// Where the pipeline put everything (the JSON line of `evr reproduce`).
@@ -113,8 +108,37 @@ impl PipelineOptions {
         self.out.join("runs").join(name)
     }
 
+    /// A perception run of training seed `k` (0: the manifest's seed, plain names).
+    fn seed_run(&self, run: TrainRun, seeds: &Seeds, k: usize) -> PathBuf {
+        match k {
+            0 => self.run(run.dir()),
+            _ => self.run(&format!("{}-seed{}", run.dir(), seeds.seed(k))),
+        }
+    }
+
     fn rollout_dir(&self, split: Split) -> PathBuf {
         self.out.join("rollouts").join(split.name())
+    }
+}
+
+/// The training seeds of a run: `first`, `first + 1`, … (`n` of them).
+#[derive(Debug, Clone, Copy)]
+struct Seeds {
+    first: u64,
+    n: usize,
+}
+
+impl Seeds {
+    fn seed(&self, k: usize) -> u64 {
+        self.first + k as u64
+    }
+
+    /// The predictions folder of seed `k`, relative to the dataset.
+    fn predictions(&self, k: usize) -> PathBuf {
+        match k {
+            0 => "predictions".into(),
+            _ => format!("predictions-seed{}", self.seed(k)).into(),
+        }
     }
 }
 
@@ -124,87 +148,159 @@ pub fn reproduce(
     generate: impl FnOnce() -> Result<()>,
 ) -> Result<PipelineReport> {
     let started = Instant::now();
+    step(1, "generating the dataset", || {
+        generate()?;
+        Ok("ready".into())
+    })?;
+    step(2, "verifying the dataset", || verify(&o.out))?;
+    step(3, "dataset card and statistics", || card(&o.out))?;
+    let cfg = ModelConfig::load(o.model_config())?;
+    let run = Run {
+        o,
+        seeds: Seeds {
+            first: Manifest::load_dir(&o.out)?.seed,
+            n: o.seeds.unwrap_or(cfg.training.seeds).max(1),
+        },
+        warm_start: cfg.training.warm_start,
+    };
+    step(4, "stage 1, passive (PP)", || run.perception(TrainRun::Pp))?;
+    step(5, "stage 1, shortest paths (SP)", || {
+        run.perception(TrainRun::Sp)
+    })?;
+    step(6, "stage 2, the policy", || run.policy())?;
+    step(7, "rollouts of the policy (val, test, train)", || {
+        run.rollouts()
+    })?;
+    step(8, "stage 3, active paths (AP)", || run.perception(TrainRun::Ap))?;
+    step(
+        9,
+        "predictions for the seven rows of Table 1 and the control AP/PP*",
+        || run.predictions(),
+    )?;
+    let mut results = PathBuf::new();
+    step(10, "evaluation: Table 1, intervals, figures", || {
+        let r = evr_evaluator::evaluate_run(&evr_evaluator::EvalOptions {
+            run: o.out.clone(),
+            step: None,
+            data: None,
+        })?;
+        results = r.results;
+        Ok(format!("{} files", r.files.len()))
+    })?;
     let data = &o.out;
+    Ok(PipelineReport {
+        data: data.clone(),
+        runs: data.join("runs"),
+        rollouts: data.join("rollouts"),
+        table1: results.join("table1.tex"),
+        results,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
 
-    let s = Step::begin(1, "generating the dataset");
-    generate()?;
-    s.done("ready");
-
-    let s = Step::begin(2, "verifying the dataset");
+/// Step 2: verifies the dataset once per manifest (a marker file holds the manifest's hash).
+fn verify(data: &Path) -> Result<String> {
     let marker = data.join(".verified");
     let manifest_sha = sha256_file(&data.join(MANIFEST_FILE))?;
     if std::fs::read_to_string(&marker).is_ok_and(|t| t.trim() == manifest_sha) {
-        s.done("already verified");
-    } else {
-        let v = evr_generator::shards::verify::verify_dataset(data)?;
-        std::fs::write(&marker, format!("{manifest_sha}\n"))
-            .with_context(|| format!("writing {}", marker.display()))?;
-        s.done(&format!(
-            "{} instances, {} episodes verified",
-            v.instances, v.episodes
-        ));
+        return Ok("already verified".into());
     }
+    let v = evr_generator::shards::verify::verify_dataset(data)?;
+    std::fs::write(&marker, format!("{manifest_sha}\n"))
+        .with_context(|| format!("writing {}", marker.display()))?;
+    Ok(format!(
+        "{} instances, {} episodes verified",
+        v.instances, v.episodes
+    ))
+}
 
-    let s = Step::begin(3, "dataset card and statistics");
+/// Step 3: the dataset card and statistics, unless present.
+fn card(data: &Path) -> Result<String> {
     let card = data.join(evr_evaluator::card::CARD_FILE);
     if card.is_file() && data.join(evr_evaluator::card::STATS_DIR).is_dir() {
-        s.done("kept");
-    } else {
-        evr_evaluator::card::write(data)?;
-        s.done("written");
+        return Ok("kept".into());
     }
+    evr_evaluator::card::write(data)?;
+    Ok("written".into())
+}
 
-    let seed = Manifest::load_dir(data)?.seed;
-    let perception =
-        |stage: Stage, run: TrainRun, train_dir: &Path, val_dir: &Path, from: Option<PathBuf>| {
-            TrainOptions {
+/// Steps 4–9 of one pipeline: its options, training seeds and SP's start.
+struct Run<'a> {
+    o: &'a PipelineOptions,
+    seeds: Seeds,
+    warm_start: WarmStart,
+}
+
+impl Run<'_> {
+    /// Steps 4, 5 and 8: trains (or resumes, or keeps) the perception run once per seed. SP
+    /// starts where the config says: from scratch, or from the same seed's PP model (the
+    /// stand-in for the paper's ImageNet start that both rows share); AP from the seed's SP.
+    fn perception(&self, run: TrainRun) -> Result<String> {
+        let (o, data) = (self.o, &self.o.out);
+        let mut hows = Vec::new();
+        for k in 0..self.seeds.n {
+            let (stage, train_dir, val_dir, from) = match run {
+                TrainRun::Pp => (Stage::One, data.clone(), data.clone(), None),
+                TrainRun::Sp => {
+                    let warm = self.warm_start == WarmStart::Passive;
+                    let from = warm.then(|| o.seed_run(TrainRun::Pp, &self.seeds, k));
+                    (Stage::One, data.clone(), data.clone(), from)
+                }
+                TrainRun::Ap => (
+                    Stage::Three,
+                    o.rollout_dir(Split::Train),
+                    o.rollout_dir(Split::Val),
+                    Some(o.seed_run(TrainRun::Sp, &self.seeds, k)),
+                ),
+            };
+            hows.push(train_step(&TrainOptions {
                 stage,
                 paths: run.paths().name().into(),
-                data: train_dir.to_path_buf(),
-                val_data: val_dir.to_path_buf(),
+                data: train_dir,
+                val_data: val_dir,
                 config: o.model_config(),
-                out: o.run(run.dir()),
+                out: o.seed_run(run, &self.seeds, k),
                 from,
                 weights: None,
                 device: o.device.clone(),
                 threads: o.threads,
-                seed,
+                seed: self.seeds.seed(k),
                 epochs: None,
                 train_instances: None,
                 val_instances: None,
                 checkpoint_every: 25,
                 stop_after: None,
-            }
-        };
-    for (n, run, what) in [
-        (4, TrainRun::Pp, "stage 1, passive (PP)"),
-        (5, TrainRun::Sp, "stage 1, shortest paths (SP)"),
-    ] {
-        let s = Step::begin(n, what);
-        let how = train_step(&perception(Stage::One, run, data, data, None))?;
-        s.done(how);
+            })?);
+        }
+        Ok(match hows.as_slice() {
+            [one] => one.to_string(),
+            _ => format!("{} ({} seeds)", hows.join(", "), hows.len()),
+        })
     }
 
-    let s = Step::begin(6, "stage 2, the policy");
-    let policy_dir = o.run("policy");
-    let how = if policy_dir.join(REPORT_FILE).is_file() {
-        "kept"
-    } else if policy_dir.join("run.json").is_file() {
-        reinforce::resume(&policy_dir, false)?;
-        "resumed"
-    } else {
+    /// Step 6: the policy, once, against the first seed's SP model.
+    fn policy(&self) -> Result<String> {
+        let o = self.o;
+        let policy_dir = o.run("policy");
+        if policy_dir.join(REPORT_FILE).is_file() {
+            return Ok("kept".into());
+        }
+        if policy_dir.join("run.json").is_file() {
+            reinforce::resume(&policy_dir, false)?;
+            return Ok("resumed".into());
+        }
         reinforce::train(
             &PolicyTrainOptions {
                 perception: o.run(TrainRun::Sp.dir()),
-                data: data.clone(),
+                data: o.out.clone(),
                 config: o.policy_config(),
-                out: policy_dir.clone(),
+                out: policy_dir,
                 device: o.device.clone(),
                 threads: o.threads,
                 workers: o.threads.max(1),
                 backend: o.renderer.backend.name().into(),
                 adapter: o.renderer.adapter_filter.clone(),
-                seed,
+                seed: self.seeds.first,
                 updates: None,
                 train_instances: None,
                 val_instances: None,
@@ -213,118 +309,99 @@ pub fn reproduce(
             },
             false,
         )?;
-        "trained"
-    };
-    s.done(how);
-
-    let s = Step::begin(7, "rollouts of the policy (val, test, train)");
-    let policy_sha = sha256_file(&evr_trainer::train::checkpoint_path(&policy_dir))?;
-    let mut made = Vec::new();
-    for split in [Split::Val, Split::Test, Split::Train] {
-        let dir = o.rollout_dir(split);
-        let current = Manifest::load_dir(&dir)
-            .ok()
-            .and_then(|m| m.rollout)
-            .is_some_and(|r| r.policy_sha256 == policy_sha);
-        if !current {
-            rollout(&RolloutOptions {
-                policy: policy_dir.clone(),
-                data: data.clone(),
-                split,
-                out: dir,
-                device: o.device.clone(),
-                threads: o.threads,
-                workers: o.threads.max(1),
-                renderer: o.renderer.clone(),
-                instances: None,
-            })?;
-            evr_evaluator::card::write(&o.rollout_dir(split))?;
-            made.push(split.name());
-        }
+        Ok("trained".into())
     }
-    s.done(&if made.is_empty() {
-        "kept".into()
-    } else {
-        format!("rendered {}", made.join(", "))
-    });
 
-    let s = Step::begin(8, "stage 3, active paths (AP)");
-    let how = train_step(&perception(
-        Stage::Three,
-        TrainRun::Ap,
-        &o.rollout_dir(Split::Train),
-        &o.rollout_dir(Split::Val),
-        Some(o.run(TrainRun::Sp.dir())),
-    ))?;
-    s.done(how);
-
-    let s = Step::begin(
-        9,
-        "predictions for the seven rows of Table 1 and the control AP/PP*",
-    );
-    // The rows, their models and views are the evaluator's (`RowName::def`); the active paths
-    // are the policy's, in its test rollout.
-    let test_roll = o.rollout_dir(Split::Test);
-    let mut rows = Vec::new();
-    let mut predicted = 0;
-    for row in RowName::ALL {
-        let (paths, dir) = match row.test_paths() {
-            RowPaths::Passive => (Paths::Passive, data),
-            RowPaths::Shortest => (Paths::Shortest, data),
-            RowPaths::Random => (Paths::Random, data),
-            RowPaths::Active => (Paths::Active, &test_roll),
-        };
-        let replicate = row.replicated();
-        let folder = Path::new("predictions").join(row.predictions_dir());
-        let out = data.join(&folder);
-        let file = format!("{}-00000.parquet", stem(Split::Test, paths, replicate));
-        let summary = out.join(format!("{}.json", stem(Split::Test, paths, replicate)));
-        if !(summary.is_file() && out.join(&file).is_file()) {
-            predict(&PredictOptions {
-                model: o.run(row.train_run().dir()),
-                data: dir.to_path_buf(),
-                split: Split::Test,
-                paths,
-                replicate_first: replicate,
-                out: out.clone(),
-                device: o.device.clone(),
-                threads: o.threads,
-                batch: 8,
-                instances: None,
-            })?;
-            predicted += 1;
+    /// Step 7: the policy's paths for every instance of val, test and train (a rollout is
+    /// kept when its manifest names the current policy).
+    fn rollouts(&self) -> Result<String> {
+        let o = self.o;
+        let policy_dir = o.run("policy");
+        let policy_sha = sha256_file(&evr_trainer::train::checkpoint_path(&policy_dir))?;
+        let mut made = Vec::new();
+        for split in [Split::Val, Split::Test, Split::Train] {
+            let dir = o.rollout_dir(split);
+            let current = Manifest::load_dir(&dir)
+                .ok()
+                .and_then(|m| m.rollout)
+                .is_some_and(|r| r.policy_sha256 == policy_sha);
+            if !current {
+                rollout(&RolloutOptions {
+                    policy: policy_dir.clone(),
+                    data: o.out.clone(),
+                    split,
+                    out: dir.clone(),
+                    device: o.device.clone(),
+                    threads: o.threads,
+                    workers: o.threads.max(1),
+                    renderer: o.renderer.clone(),
+                    instances: None,
+                })?;
+                evr_evaluator::card::write(&dir)?;
+                made.push(split.name());
+            }
         }
-        rows.push(RunRow::new(row, folder.join(file)));
+        Ok(if made.is_empty() {
+            "kept".into()
+        } else {
+            format!("rendered {}", made.join(", "))
+        })
     }
-    let n_rows = rows.len();
-    let test_rollout = Path::new("rollouts").join(Split::Test.name());
-    write_run(
-        data,
-        &RunFile {
-            data: Some(".".into()),
-            rollout: Some(test_rollout),
-            rows,
-            pairs: None,
-            bootstrap: Default::default(),
-        },
-    )?;
-    s.done(&format!("{predicted} of {n_rows} predicted"));
 
-    let s = Step::begin(10, "evaluation: Table 1, intervals, figures");
-    let r = evr_evaluator::evaluate_run(&evr_evaluator::EvalOptions {
-        run: data.clone(),
-        step: None,
-        data: None,
-    })?;
-    s.done(&format!("{} files", r.files.len()));
-    Ok(PipelineReport {
-        data: data.clone(),
-        runs: data.join("runs"),
-        rollouts: data.join("rollouts"),
-        table1: r.results.join("table1.tex"),
-        results: r.results,
-        seconds: started.elapsed().as_secs_f64(),
-    })
+    /// Step 9: every row's predictions table per seed (kept when present), then `rows.json`.
+    /// The rows, their models and views are the evaluator's (`RowName::def`); the active
+    /// paths are the policy's, in its test rollout.
+    fn predictions(&self) -> Result<String> {
+        let (o, data) = (self.o, &self.o.out);
+        let test_roll = o.rollout_dir(Split::Test);
+        let mut rows = Vec::new();
+        let mut predicted = 0;
+        for row in RowName::ALL {
+            let (paths, dir) = match row.test_paths() {
+                RowPaths::Passive => (Paths::Passive, data),
+                RowPaths::Shortest => (Paths::Shortest, data),
+                RowPaths::Random => (Paths::Random, data),
+                RowPaths::Active => (Paths::Active, &test_roll),
+            };
+            let replicate = row.replicated();
+            let name = stem(Split::Test, paths, replicate);
+            let mut tables = Vec::new();
+            for k in 0..self.seeds.n {
+                let folder = self.seeds.predictions(k).join(row.predictions_dir());
+                let out = data.join(&folder);
+                let file = format!("{name}-00000.parquet");
+                if !(out.join(format!("{name}.json")).is_file() && out.join(&file).is_file()) {
+                    predict(&PredictOptions {
+                        model: o.seed_run(row.train_run(), &self.seeds, k),
+                        data: dir.to_path_buf(),
+                        split: Split::Test,
+                        paths,
+                        replicate_first: replicate,
+                        out,
+                        device: o.device.clone(),
+                        threads: o.threads,
+                        batch: 8,
+                        instances: None,
+                    })?;
+                    predicted += 1;
+                }
+                tables.push(folder.join(file));
+            }
+            rows.push(RunRow::seeds(row, tables));
+        }
+        let n = rows.len() * self.seeds.n;
+        write_run(
+            data,
+            &RunFile {
+                data: Some(".".into()),
+                rollout: Some(Path::new("rollouts").join(Split::Test.name())),
+                rows,
+                pairs: None,
+                bootstrap: Default::default(),
+            },
+        )?;
+        Ok(format!("{predicted} of {n} predicted"))
+    }
 }
 
 /// Trains a perception run, resumes an unfinished one, or keeps a finished one.

@@ -428,3 +428,54 @@ fn training_in_micro_batches_takes_the_whole_batch_steps() {
         }
     }
 }
+
+/// `evr train --stage 1 --from RUN` (SP from PP in `evr reproduce`) starts from that run's best
+/// weights: one step later the warm run is far closer to them than a fresh run with the same
+/// seed; `--from` with `--weights` is refused.
+#[test]
+fn a_stage_one_run_warm_started_from_another_starts_at_its_weights() {
+    let few = ["--train-instances", "4", "--val-instances", "4"];
+    let source = tmp("warm-source");
+    // The source has its own seed, so a fresh run of the other seed starts elsewhere.
+    let mut args = train_args(fixture(), &source, &[&few[..], &["--epochs", "1"]].concat());
+    let at = args.iter().position(|a| *a == "--seed").unwrap() + 1;
+    args[at] = "7";
+    ok(&args);
+    let (warm, cold) = (tmp("warm-run"), tmp("warm-cold"));
+    let one_step = [&few[..], &["--stop-after", "1"]].concat();
+    ok(&train_args(
+        fixture(),
+        &warm,
+        &[&one_step[..], &["--from", s(&source)]].concat(),
+    ));
+    ok(&train_args(fixture(), &cold, &one_step));
+    let weights = |p: &Path| -> std::collections::BTreeMap<String, tch::Tensor> {
+        tch::Tensor::read_safetensors(p)
+            .unwrap()
+            .into_iter()
+            .filter(|(k, _)| k.starts_with("model.") && !k.contains("running_") && !k.contains("num_batches"))
+            .collect()
+    };
+    let start = weights(&source.join("checkpoints/best.safetensors"));
+    let dist = |run: &Path| {
+        let w = weights(&run.join("checkpoints/last.safetensors"));
+        assert_eq!(w.len(), start.len());
+        w.iter()
+            .map(|(k, t)| (t - &start[k]).square().sum(tch::Kind::Double).double_value(&[]))
+            .sum::<f64>()
+    };
+    let (dw, dc) = (dist(&warm), dist(&cold));
+    assert!(dw < 0.05 * dc, "warm {dw} vs cold {dc}");
+    let both = tmp("warm-both");
+    let best = source.join("checkpoints/best.safetensors");
+    let o = run(&train_args(
+        fixture(),
+        &both,
+        &["--from", s(&source), "--weights", s(&best)],
+    ));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("--from with --weights"), "{e}");
+    for d in [source, warm, cold, both] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}

@@ -1,5 +1,6 @@
-//! `evr reproduce` on the fixture profile: every output of the pipeline appears, Table 1 has
-//! seven rows of finite numbers, and a second run skips every step.
+//! `evr reproduce` on the fixture profile with two training seeds: every output of the pipeline
+//! appears, SP starts from PP (the config's warm start), Table 1 has seven rows of finite
+//! numbers with the seed spread beside it, and a second run skips every step.
 mod common;
 use common::*;
 use std::collections::BTreeMap;
@@ -16,6 +17,8 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         s(&out),
         "--workers",
         "2",
+        "--seeds",
+        "2",
     ];
     let line = last_json(&ok(&args));
     let results = out.join("results");
@@ -24,6 +27,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         "table1.tex",
         "table1_ci.tex",
         "table1_controls.tex",
+        "table1_seeds.tex",
         "category_table.tex",
         "metrics.json",
         "metrics.csv",
@@ -32,9 +36,32 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     ] {
         assert!(results.join(f).is_file(), "missing results/{f}");
     }
-    for d in ["runs/pp", "runs/sp", "runs/policy", "runs/ap"] {
+    // The manifest's seed (2019) keeps the plain names; the second seed has its own runs and
+    // predictions, the policy is trained once.
+    for d in [
+        "runs/pp",
+        "runs/sp",
+        "runs/policy",
+        "runs/ap",
+        "runs/pp-seed2020",
+        "runs/sp-seed2020",
+        "runs/ap-seed2020",
+    ] {
         assert!(out.join(d).join("report.json").is_file(), "{d} unfinished");
     }
+    assert!(!out.join("runs/policy-seed2020").exists());
+    for (run, from) in [("sp", "runs/pp"), ("sp-seed2020", "runs/pp-seed2020")] {
+        let opts: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("runs").join(run).join("run.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(opts["from"], s(&out.join(from)), "{run} warm start");
+    }
+    let rows_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("rows.json")).unwrap()).unwrap();
+    let tables = rows_json["rows"][0]["predictions"].as_array().unwrap();
+    assert_eq!(tables.len(), 2, "{rows_json}");
+    assert!(tables[1].as_str().unwrap().starts_with("predictions-seed2020/"));
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(results.join("metrics.json")).unwrap())
             .unwrap();
@@ -83,6 +110,16 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     assert_eq!(metrics["control_rows"][0]["name"], "AP/PP*");
     let tex = std::fs::read_to_string(results.join("table1_controls.tex")).unwrap();
     assert!(tex.contains("AP/AP $-$ AP/PP*"), "{tex}");
+    // The seed spread: each seed's own estimate of every row and control, and their sd.
+    let seeds = &metrics["seeds"];
+    assert_eq!(seeds["seeds"], 2, "{seeds}");
+    assert_eq!(seeds["rows"].as_array().unwrap().len(), 8, "seven rows and AP/PP*");
+    assert_eq!(seeds["controls"].as_array().unwrap().len(), labels.len());
+    let cell = &seeds["controls"][0]["metrics"]["mask_iou"]["hard"];
+    assert_eq!(cell["per_seed"].as_array().unwrap().len(), 2, "{cell}");
+    assert!(cell["sd"].as_f64().unwrap().is_finite(), "{cell}");
+    let tex = std::fs::read_to_string(results.join("table1_seeds.tex")).unwrap();
+    assert!(tex.contains("\\pm") && tex.contains("SP/SP $-$ SP/PP*"), "{tex}");
 
     // A second run finds everything done.
     let o = evr().args(args).output().unwrap();
@@ -96,7 +133,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         (6, "kept"),
         (7, "kept"),
         (8, "kept"),
-        (9, "0 of 8 predicted"),
+        (9, "0 of 16 predicted"),
     ] {
         let tag = format!("[{k}/10]");
         assert!(

@@ -287,6 +287,63 @@ pub fn table1_controls(e: &Evaluation) -> String {
     out
 }
 
+/// `table1_seeds.tex`: with several training seeds, every Table 1 cell and every control as
+/// the mean of the seeds' own estimates ± their standard deviation — the training noise the
+/// instance intervals of `table1_ci.tex` do not contain.
+pub fn table1_seeds(e: &Evaluation) -> String {
+    let mut out = String::from(
+        "% Seed spread of Table 1 and the controls, written by `evr eval`; needs \\usepackage{booktabs}.\n\
+         \\begin{table*}[!t]\n    \\centering\n    \\scriptsize\n    \\setlength{\\tabcolsep}{2pt}\n    \\begin{tabular}{l c c c c c c c c c c c c}\n    \\toprule\n    ",
+    );
+    for m in Metric::ALL {
+        out += &format!(" & \\multicolumn{{3}}{{c}}{{{}}}", m.label());
+    }
+    out += " \\\\\n    ";
+    for _ in Metric::ALL {
+        out += " & all & easy & hard";
+    }
+    out += " \\\\\n    \\midrule\n";
+    let Some(sp) = &e.seeds else {
+        out += "    \\multicolumn{13}{l}{one training seed: no spread to show} \\\\\n";
+        return out + "    \\bottomrule\n    \\end{tabular}\n\\end{table*}\n";
+    };
+    let line = |c: &crate::seeds::SeedCells, signed: bool| {
+        let f = if signed { signed_pct } else { pct };
+        let cells: Vec<String> = Metric::ALL
+            .iter()
+            .flat_map(|&m| Group::TABLE.map(move |g| (m, g)))
+            .map(|(m, g)| {
+                let v = c.values(m, g);
+                match crate::seeds::sd(v) {
+                    Some(sd) => format!("${}\\pm{}$", f(v.iter().sum::<f64>() / v.len() as f64), pct(sd)),
+                    None => "--".into(),
+                }
+            })
+            .collect();
+        let label = escape(&c.label).replace(" - ", " $-$ ");
+        format!("    {label} & {} \\\\\n", cells.join(" & "))
+    };
+    for c in &sp.rows {
+        out += &line(c, false);
+    }
+    if !sp.controls.is_empty() {
+        out += "    \\midrule\n";
+        for c in &sp.controls {
+            out += &line(c, true);
+        }
+    }
+    out += &format!(
+        "    \\bottomrule\n    \\end{{tabular}}\n    \\caption{{Training-seed spread (percent): \
+         each row's and each within-model control's point estimate computed for each of the {} \
+         training seeds on its own, shown as their mean $\\pm$ their standard deviation. \
+         Table~1 and its intervals are of the seed-averaged model. {}}}\n    \
+         \\label{{table:seeds}}\n\\end{{table*}}\n",
+        sp.seeds,
+        provenance(e)
+    );
+    out
+}
+
 fn pair_lines(p: &PairResult) -> String {
     let label = format!(
         "\\multicolumn{{2}}{{l}}{{{} $-$ {}}}",
@@ -447,6 +504,7 @@ pub(crate) mod tests {
                 instances: 10,
                 cells: pc.clone(),
             }],
+            seeds: None,
             controls: vec![
                 ControlResult {
                     kind: ControlKind::Moving {

@@ -18,6 +18,7 @@ pub mod predictions;
 pub mod protocol;
 pub mod results;
 pub mod run;
+pub mod seeds;
 
 pub use error::{Error, Result};
 pub use run::{EvalOptions, EvalReport, evaluate_run};

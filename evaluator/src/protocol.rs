@@ -744,6 +744,9 @@ pub struct Evaluation {
     pub pairs: Vec<PairResult>,
     /// Within-model controls (`table1_controls.tex`).
     pub controls: Vec<ControlResult>,
+    /// With several training seeds: each seed's own point estimates (the rows, pairs and
+    /// controls above are of the seed-averaged model).
+    pub seeds: Option<crate::seeds::SeedSpread>,
 }
 
 impl Evaluation {

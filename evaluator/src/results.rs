@@ -26,6 +26,7 @@ pub fn write_all(dir: &Path, c: &Computed, paths: &PathSet) -> Result<Vec<PathBu
         ("table1.tex", latex::table1(e)),
         ("table1_ci.tex", latex::table1_ci(e)),
         ("table1_controls.tex", latex::table1_controls(e)),
+        ("table1_seeds.tex", latex::table1_seeds(e)),
         ("category_table.tex", latex::category_table(e)),
         ("metrics.json", format!("{:#}\n", metrics_json(e))),
         ("metrics.csv", metrics_csv(e)),
@@ -162,6 +163,42 @@ pub fn metrics_json(e: &Evaluation) -> Value {
         "control_rows": control_rows,
         "pairs": pairs,
         "controls": controls,
+        "seeds": seeds_json(e),
+    })
+}
+
+/// `metrics.json`'s `seeds`: null with one seed, else per row and control each cell's
+/// per-seed estimates, their mean and standard deviation.
+fn seeds_json(e: &Evaluation) -> Value {
+    let Some(sp) = &e.seeds else {
+        return Value::Null;
+    };
+    let cells = |c: &crate::seeds::SeedCells| {
+        let mut by_metric = serde_json::Map::new();
+        for m in Metric::ALL {
+            let mut by_group = serde_json::Map::new();
+            for g in Group::TABLE {
+                let v = c.values(m, g);
+                if v.is_empty() {
+                    continue;
+                }
+                by_group.insert(
+                    g.name().into(),
+                    json!({
+                        "per_seed": v,
+                        "mean": v.iter().sum::<f64>() / v.len() as f64,
+                        "sd": crate::seeds::sd(v),
+                    }),
+                );
+            }
+            by_metric.insert(m.key().into(), by_group.into());
+        }
+        json!({ "name": c.label, "metrics": by_metric })
+    };
+    json!({
+        "seeds": sp.seeds,
+        "rows": sp.rows.iter().map(cells).collect::<Vec<_>>(),
+        "controls": sp.controls.iter().map(cells).collect::<Vec<_>>(),
     })
 }
 
@@ -282,6 +319,7 @@ pub fn report_md(e: &Evaluation, figures: &[FigureOutcome]) -> String {
     for c in &e.controls {
         out += &lines(&c.kind.label().replace(" - ", " − "), &c.cells, true);
     }
+    out += &seeds_md(e);
     out += "\n## Rows\n\n| Row | predictions | episodes | instances | without occluded pixels |\n\
             |---|---|---:|---:|---:|\n";
     for r in e.rows.iter().chain(&e.control_rows) {
@@ -302,6 +340,55 @@ pub fn report_md(e: &Evaluation, figures: &[FigureOutcome]) -> String {
             above). Rows with a passive test (PP/PP, SP/PP) see one frame: their step-0 \
             prediction stands at every step.\n";
     out += &figures_md(figures);
+    out
+}
+
+/// The report's seed section: each row's and control's estimate per training seed, with the
+/// seeds' standard deviation beside the seed-averaged model's interval.
+fn seeds_md(e: &Evaluation) -> String {
+    let Some(sp) = &e.seeds else {
+        return "\n## Training seeds\n\nOne training seed per model: the intervals above \
+                cover the test instances, not training noise.\n"
+            .into();
+    };
+    let mut out = format!(
+        "\n## Training seeds\n\n{} seeds per model. Table 1 above is the seed-averaged model; \
+         here each seed's own estimate (in seed order), and their standard deviation.\n\n\
+         | Row or control | Set | Clss-Acc | ABox-IoU | AMask-IoU | AMask-Occ-IoU |\n\
+         |---|---|---|---|---|---|\n",
+        sp.seeds
+    );
+    for (c, signed) in sp
+        .rows
+        .iter()
+        .map(|c| (c, false))
+        .chain(sp.controls.iter().map(|c| (c, true)))
+    {
+        let f = if signed {
+            latex::signed_pct
+        } else {
+            latex::pct
+        };
+        for g in Group::TABLE {
+            let cell = |m: Metric| {
+                let v = c.values(m, g);
+                let each: Vec<String> = v.iter().map(|&x| f(x)).collect();
+                match crate::seeds::sd(v) {
+                    Some(sd) => format!("{} (sd {})", each.join(" / "), latex::pct(sd)),
+                    None => "–".into(),
+                }
+            };
+            out += &format!(
+                "| {} | {} | {} | {} | {} | {} |\n",
+                c.label.replace(" - ", " − "),
+                g.name(),
+                cell(Metric::ClassAcc),
+                cell(Metric::BoxIou),
+                cell(Metric::MaskIou),
+                cell(Metric::OccIou)
+            );
+        }
+    }
     out
 }
 

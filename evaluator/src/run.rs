@@ -49,8 +49,28 @@ fn is_default(b: &Bootstrap) -> bool {
 pub struct RunRow {
     /// The row's short name ([`RowName::name`]: `SP/PP*`).
     pub name: String,
-    /// Its predictions table.
-    pub predictions: PathBuf,
+    /// Its predictions table, or a list of them: one per training seed.
+    pub predictions: Tables,
+}
+
+/// A row's predictions: one table (a string in JSON) or one per training seed (a list).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Tables {
+    /// One model.
+    One(PathBuf),
+    /// One model per training seed, in seed order (the same order in every row).
+    Seeds(Vec<PathBuf>),
+}
+
+impl Tables {
+    /// The tables in seed order.
+    pub fn paths(&self) -> &[PathBuf] {
+        match self {
+            Tables::One(p) => std::slice::from_ref(p),
+            Tables::Seeds(ps) => ps,
+        }
+    }
 }
 
 impl RunRow {
@@ -58,7 +78,19 @@ impl RunRow {
     pub fn new(row: RowName, predictions: impl Into<PathBuf>) -> RunRow {
         RunRow {
             name: row.name().into(),
-            predictions: predictions.into(),
+            predictions: Tables::One(predictions.into()),
+        }
+    }
+
+    /// The entry of `row` with one table per training seed (a single one written as a string).
+    pub fn seeds(row: RowName, mut tables: Vec<PathBuf>) -> RunRow {
+        let predictions = match tables.len() {
+            1 => Tables::One(tables.remove(0)),
+            _ => Tables::Seeds(tables),
+        };
+        RunRow {
+            name: row.name().into(),
+            predictions,
         }
     }
 }
@@ -80,8 +112,17 @@ pub fn write_run(dir: &Path, f: &RunFile) -> Result<PathBuf> {
 pub struct RowSpec {
     /// The row.
     pub row: RowName,
-    /// Its predictions table (resolved against the run directory).
+    /// Its predictions table (resolved against the run directory); the first seed's.
     pub predictions: PathBuf,
+    /// The tables of the further training seeds, in seed order.
+    pub other_seeds: Vec<PathBuf>,
+}
+
+impl RowSpec {
+    /// Every table in seed order (the first is `predictions`).
+    pub fn tables(&self) -> impl Iterator<Item = &PathBuf> {
+        std::iter::once(&self.predictions).chain(&self.other_seeds)
+    }
 }
 
 /// A run, resolved: the dataset, the rows in the paper's order, the differences to compute.
@@ -133,9 +174,26 @@ pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> 
         if rows.iter().any(|x| x.row == row) {
             return Err(err(&format!("rows[{i}].name"), format!("{} twice", r.name)));
         }
+        let tables: Vec<PathBuf> = r.predictions.paths().iter().map(|p| dir.join(p)).collect();
+        let Some((first, others)) = tables.split_first() else {
+            return Err(err(&format!("rows[{i}].predictions"), "an empty list".into()));
+        };
+        if let Some(r0) = rows.first() {
+            let want = r0.other_seeds.len() + 1;
+            if tables.len() != want {
+                return Err(err(
+                    &format!("rows[{i}].predictions"),
+                    format!(
+                        "{} tables, but rows[0] has {want} (one per training seed in each row)",
+                        tables.len()
+                    ),
+                ));
+            }
+        }
         rows.push(RowSpec {
             row,
-            predictions: dir.join(&r.predictions),
+            predictions: first.clone(),
+            other_seeds: others.to_vec(),
         });
     }
     rows.sort_by_key(|r| r.row);
@@ -204,31 +262,39 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
     }
     let mut truth: Option<SplitTruth> = None;
     let mut scored = Vec::new();
-    let mut row_scores = Vec::new();
+    // per_seed[k][i]: seed k's scores of row i.
+    let seeds = spec.rows.first().map_or(1, |r| r.other_seeds.len() + 1);
+    let mut per_seed: Vec<Vec<protocol::RowScores>> = vec![Vec::new(); seeds];
     for r in &spec.rows {
-        let records = read_file::<PredictionRecord>(&r.predictions)?;
-        protocol::check_view(r.row, &r.predictions, &records)?;
-        // The first row fixes the split; the others must match it (score_records checks).
-        let t = match truth.take() {
-            Some(t) => t,
-            None => load_truth(&spec.data, &manifest, records[0].split)?,
-        };
-        let s = score_records(&r.predictions, &records, &t)?;
-        drop(records);
-        row_scores.push(protocol::row_scores(
-            r.row,
-            &r.predictions,
-            &s,
-            &t,
-            last_step,
-        )?);
-        scored.push((r.row, s));
-        truth = Some(t);
+        for (k, table) in r.tables().enumerate() {
+            let records = read_file::<PredictionRecord>(table)?;
+            protocol::check_view(r.row, table, &records)?;
+            // The first row fixes the split; the others must match it (score_records checks).
+            let t = match truth.take() {
+                Some(t) => t,
+                None => load_truth(&spec.data, &manifest, records[0].split)?,
+            };
+            let s = score_records(table, &records, &t)?;
+            drop(records);
+            per_seed[k].push(protocol::row_scores(r.row, table, &s, &t, last_step)?);
+            if k == 0 {
+                // The episode-level scores file and the figures keep the first seed's tables.
+                scored.push((r.row, s));
+            }
+            truth = Some(t);
+        }
     }
     let truth = truth.ok_or_else(|| Error::RunFile {
         path: spec.data.clone(),
         message: "the run has no rows".into(),
     })?;
+    // Table 1 is the seed-averaged model: each instance's score averaged over the seeds.
+    let row_scores = (0..spec.rows.len())
+        .map(|i| {
+            let of_row: Vec<_> = per_seed.iter().map(|s| s[i].clone()).collect();
+            crate::seeds::mean_over_seeds(&of_row)
+        })
+        .collect::<Result<Vec<_>>>()?;
     let (rows, control_rows) = row_scores
         .iter()
         .map(|s| protocol::aggregate(s, step, &spec.bootstrap))
@@ -251,6 +317,7 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
         control_rows,
         pairs,
         controls: protocol::controls(&row_scores, step, &spec.bootstrap),
+        seeds: crate::seeds::spread(&per_seed, step),
     };
     Ok(Computed {
         evaluation,
@@ -423,6 +490,14 @@ mod tests {
                 r#"{"data": "d", "rows": [{"name": "SP/SP", "predictions": "a"}], "pairs": [["SP/SP", "AP/AP"]]}"#,
                 "field `pairs[0]`: \"AP/AP\" is not one of this run's rows",
             ),
+            (
+                r#"{"data": "d", "rows": [{"name": "SP/SP", "predictions": ["a", "b"]}, {"name": "SP/RP", "predictions": "c"}]}"#,
+                "field `rows[1].predictions`: 1 tables, but rows[0] has 2 (one per training seed",
+            ),
+            (
+                r#"{"data": "d", "rows": [{"name": "SP/SP", "predictions": []}]}"#,
+                "field `rows[0].predictions`: an empty list",
+            ),
         ];
         for (text, want) in cases {
             let e = parse(text).unwrap_err().to_string();
@@ -451,6 +526,34 @@ mod tests {
             e.starts_with("/nonexistent-run/rows.json: cannot read: "),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_row_may_name_one_table_per_training_seed() {
+        let s = parse(
+            r#"{"data": "d", "rows": [
+                {"name": "SP/SP", "predictions": ["s1/a.parquet", "s2/a.parquet", "/abs/a.parquet"]},
+                {"name": "PP/PP", "predictions": ["s1/b.parquet", "s2/b.parquet", "s3/b.parquet"]}]}"#,
+        )
+        .unwrap();
+        assert_eq!(s.rows[0].row, RowName::PpPp);
+        let sp: Vec<&PathBuf> = s.rows[1].tables().collect();
+        assert_eq!(
+            sp,
+            [
+                Path::new("/runs/x/s1/a.parquet"),
+                Path::new("/runs/x/s2/a.parquet"),
+                Path::new("/abs/a.parquet")
+            ]
+        );
+        assert_eq!(s.rows[1].predictions, Path::new("/runs/x/s1/a.parquet"));
+        // Written back: one table as a string, several as a list.
+        let one = serde_json::to_value(RunRow::seeds(RowName::SpSp, vec!["a".into()])).unwrap();
+        assert_eq!(one["predictions"], "a");
+        let two = RunRow::seeds(RowName::SpSp, vec!["a".into(), "b".into()]);
+        let v = serde_json::to_value(&two).unwrap();
+        assert_eq!(v["predictions"], serde_json::json!(["a", "b"]));
+        assert_eq!(serde_json::from_value::<RunRow>(v).unwrap(), two);
     }
 
     #[test]

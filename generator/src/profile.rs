@@ -418,13 +418,14 @@ mod tests {
     }
 
     #[test]
-    fn ci_profile_is_a_tenth_of_the_paper() {
+    fn ci_profile_is_a_tenth_of_the_paper_with_three_tenths_of_its_test_split() {
         let paper = Profile::resolve("paper", &manifests()).unwrap();
         let ci = Profile::resolve("ci", &manifests()).unwrap();
         for s in Split::ALL {
-            assert_eq!(ci.split(s).houses * 10, paper.split(s).houses);
+            let tenths = if s == Split::Test { 3 } else { 1 };
+            assert_eq!(ci.split(s).houses * 10, paper.split(s).houses * tenths);
             for c in Category::ALL {
-                let want = (paper.split(s).quota[&c] as f64 / 10.0).round() as u32;
+                let want = (paper.split(s).quota[&c] as f64 * tenths as f64 / 10.0).round() as u32;
                 assert_eq!(ci.split(s).quota[&c], want, "{} {c}", s.name());
             }
         }

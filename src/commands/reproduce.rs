@@ -23,6 +23,11 @@ pub struct Args {
     /// cpu, cuda or cuda:N for the models.
     #[arg(long, default_value = "cpu")]
     device: String,
+    /// Training seeds per perception model (PP, SP, AP), from the manifest's seed up; Table 1
+    /// is the seed-averaged model with the seed spread beside it (default: the model config's
+    /// `training.seeds`).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=100))]
+    seeds: Option<u16>,
     #[command(flatten)]
     render: RenderArgs,
 }
@@ -41,6 +46,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         threads,
         device: a.device.clone(),
         renderer: a.render.options()?,
+        seeds: a.seeds.map(usize::from),
     };
     let g = super::generate::Args {
         profile: a.profile.clone(),

@@ -41,7 +41,8 @@ pub struct Args {
     /// Run directory to create.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Stage 3: the stage-1 run directory or checkpoint to start from.
+    /// The run directory or checkpoint to start from: the stage-1 model in stage 3, a warm
+    /// start in stage 1 (e.g. SP from the PP run).
     #[arg(long)]
     pub from: Option<PathBuf>,
     /// Stage 1: torchvision-named ResNet weights (safetensors) for the backbone.

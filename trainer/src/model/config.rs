@@ -70,13 +70,30 @@ pub struct InputConfig {
 }
 
 /// Conv-GRU settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GruConfig {
     /// Hidden (= fused map) channels; the res5 head reads this many channels.
     pub hidden: i64,
     /// Odd square kernel of the gate and candidate convolutions.
     pub kernel: i64,
+    /// Initial bias of the update gate z (h' = (1 − z) h + z h̃): negative starts the cell
+    /// keeping its state, as the LSTM forget-gate bias of 1 does (Jozefowicz et al. 2015);
+    /// 0 (the default) is PyTorch's plain initialisation. Only a fresh model uses it.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub update_bias: f64,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(v: &usize) -> bool {
+    *v == 1
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// RoIAlign settings.
@@ -130,10 +147,36 @@ pub struct LossConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainingConfig {
+    /// Where a stage-1 run on moving paths (SP) starts: `scratch` (the default) or `passive`,
+    /// the passive run's best checkpoint (the stand-in all rows share for the paper's ImageNet
+    /// start, spec §7). `evr reproduce` reads it; `evr train --from` does the same by hand.
+    #[serde(default, skip_serializing_if = "WarmStart::is_scratch")]
+    pub warm_start: WarmStart,
+    /// Training seeds per model in `evr reproduce` (default 1; `--seeds` overrides): every
+    /// perception run (PP, SP, AP) is trained once per seed, so Table 1 can show the spread.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub seeds: usize,
     /// Stage 1: perception on shortest-path (or passive) episodes.
     pub stage1: StageConfig,
     /// Stage 3: fine-tuning on active paths.
     pub stage3: StageConfig,
+}
+
+/// The start of a stage-1 run on moving paths.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarmStart {
+    /// Random initialisation (or `--weights`).
+    #[default]
+    Scratch,
+    /// The passive (PP) run's best checkpoint.
+    Passive,
+}
+
+impl WarmStart {
+    fn is_scratch(&self) -> bool {
+        *self == WarmStart::Scratch
+    }
 }
 
 /// SGD settings and schedule of one stage.
@@ -259,6 +302,12 @@ impl ModelConfig {
                 format!("{} must be odd and positive", self.gru.kernel),
             );
         }
+        if !self.gru.update_bias.is_finite() || self.gru.update_bias.abs() > 10.0 {
+            return bad(
+                "gru.update_bias",
+                format!("{} must be within ±10", self.gru.update_bias),
+            );
+        }
         if self.roi.output_size < 2 || self.roi.output_size % 2 != 0 {
             return bad(
                 "roi.output_size",
@@ -305,6 +354,12 @@ impl ModelConfig {
         }
         if l.first_step > 1 {
             return bad("loss.first_step", format!("{} is not 0 or 1", l.first_step));
+        }
+        if !(1..=100).contains(&self.training.seeds) {
+            return bad(
+                "training.seeds",
+                format!("{} not in 1..=100", self.training.seeds),
+            );
         }
         for (name, s) in [
             ("training.stage1", &self.training.stage1),

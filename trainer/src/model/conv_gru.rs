@@ -16,14 +16,23 @@ pub struct ConvGru {
 }
 
 impl ConvGru {
-    /// A cell from `input` channels to `hidden` channels with an odd `kernel`.
-    pub fn new(p: &nn::Path, input: i64, hidden: i64, kernel: i64) -> ConvGru {
+    /// A cell from `input` channels to `hidden` channels with an odd `kernel`; the update
+    /// gate's bias starts at `update_bias` (0: PyTorch's default initialisation kept).
+    pub fn new(p: &nn::Path, input: i64, hidden: i64, kernel: i64, update_bias: f64) -> ConvGru {
         let cfg = nn::ConvConfig {
             padding: kernel / 2,
             ..Default::default()
         };
+        let gates = nn::conv2d(p / "gates", input + hidden, 2 * hidden, kernel, cfg);
+        match &gates.bs {
+            // z is the first `hidden` output channels (see `step`).
+            Some(bs) if update_bias != 0.0 => tch::no_grad(|| {
+                let _ = bs.narrow(0, 0, hidden).fill_(update_bias);
+            }),
+            _ => {}
+        }
         ConvGru {
-            gates: nn::conv2d(p / "gates", input + hidden, 2 * hidden, kernel, cfg),
+            gates,
             candidate: nn::conv2d(p / "candidate", input + hidden, hidden, kernel, cfg),
             hidden,
         }
@@ -69,7 +78,7 @@ mod tests {
     fn state_shapes_and_causality() {
         tch::manual_seed(1);
         let vs = nn::VarStore::new(Device::Cpu);
-        let g = ConvGru::new(&(vs.root() / "gru"), 6, 5, 3);
+        let g = ConvGru::new(&(vs.root() / "gru"), 6, 5, 3, 0.0);
         let names = vs.variables();
         for n in ["gru.gates.weight", "gru.gates.bias", "gru.candidate.weight"] {
             assert!(names.contains_key(n), "{n}");
@@ -102,5 +111,23 @@ mod tests {
         }
         // The state is a convex mix of tanh outputs: bounded by 1.
         assert!(ys.abs().max().double_value(&[]) <= 1.0);
+    }
+
+    #[test]
+    fn a_negative_update_bias_makes_a_fresh_cell_keep_its_state() {
+        let change = |bias: f64| {
+            tch::manual_seed(3);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let g = ConvGru::new(&(vs.root() / "gru"), 6, 5, 3, bias);
+            let b = vs.variables()["gru.gates.bias"].copy();
+            if bias != 0.0 {
+                assert!(b.narrow(0, 0, 5).eq(bias).all().int64_value(&[]) == 1);
+            }
+            let xs = Tensor::randn([2, 2, 6, 3, 7], (Kind::Float, Device::Cpu));
+            let ys = g.seq(&xs);
+            (ys.select(1, 1) - ys.select(1, 0)).abs().mean(Kind::Float).double_value(&[])
+        };
+        // With z ≈ σ(−3) ≈ 0.05 the second step moves the state far less than with z ≈ 0.5.
+        assert!(change(-3.0) < 0.3 * change(0.0));
     }
 }

@@ -146,6 +146,7 @@ impl TemporalMaskRcnn {
             backbone.out_channels,
             cfg.gru.hidden,
             cfg.gru.kernel,
+            cfg.gru.update_bias,
         );
         let head = Res5Head::new(&(&root / "head"), cfg, cfg.gru.hidden, CLASSES);
         let model = TemporalMaskRcnn {

@@ -73,7 +73,8 @@ pub struct TrainOptions {
     pub config: PathBuf,
     /// Run directory.
     pub out: PathBuf,
-    /// Stage 3: the stage-1 checkpoint (a file, or a run directory: its best checkpoint).
+    /// The checkpoint the run starts from (a file, or a run directory: its best checkpoint):
+    /// required in stage 3 (the stage-1 model), a warm start in stage 1 (SP from PP).
     pub from: Option<PathBuf>,
     /// Stage 1: a torchvision-named ResNet safetensors file for the backbone.
     pub weights: Option<PathBuf>,
@@ -328,7 +329,14 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
     let vs = nn::VarStore::new(device);
     let model = TemporalMaskRcnn::new(&vs, &cfg)?;
     match (opts.stage, &opts.from, &opts.weights) {
-        (Stage::Three, Some(from), _) => {
+        (_, Some(_), Some(_)) => {
+            return Err(Error::Options {
+                option: "--from with --weights".into(),
+                message: "a run starts from one of them, not both".into(),
+            });
+        }
+        // Stage 3 fine-tunes a stage-1 model; stage 1 may warm-start from one (SP from PP).
+        (_, Some(from), None) => {
             checkpoint::load(&checkpoint_path(from), &vs, None)?;
         }
         (Stage::Three, None, _) => {
@@ -337,10 +345,10 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
                 message: "needs --from CKPT (a stage-1 run)".into(),
             });
         }
-        (Stage::One, _, Some(w)) => {
+        (Stage::One, None, Some(w)) => {
             model.load_backbone(&vs, w)?;
         }
-        (Stage::One, _, None) => {}
+        (Stage::One, None, None) => {}
     }
     model.freeze(&vs);
     let mut sgd = Sgd::new(&vs, &stage_cfg);
