@@ -171,7 +171,9 @@ pub fn reproduce(
     step(7, "rollouts of the policy (val, test, train)", || {
         run.rollouts()
     })?;
-    step(8, "stage 3, active paths (AP)", || run.perception(TrainRun::Ap))?;
+    step(8, "stage 3, active paths (AP)", || {
+        run.perception(TrainRun::Ap)
+    })?;
     step(
         9,
         "predictions for the seven rows of Table 1 and the control AP/PP*",

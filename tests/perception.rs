@@ -453,7 +453,9 @@ fn a_stage_one_run_warm_started_from_another_starts_at_its_weights() {
         tch::Tensor::read_safetensors(p)
             .unwrap()
             .into_iter()
-            .filter(|(k, _)| k.starts_with("model.") && !k.contains("running_") && !k.contains("num_batches"))
+            .filter(|(k, _)| {
+                k.starts_with("model.") && !k.contains("running_") && !k.contains("num_batches")
+            })
             .collect()
     };
     let start = weights(&source.join("checkpoints/best.safetensors"));
@@ -461,7 +463,12 @@ fn a_stage_one_run_warm_started_from_another_starts_at_its_weights() {
         let w = weights(&run.join("checkpoints/last.safetensors"));
         assert_eq!(w.len(), start.len());
         w.iter()
-            .map(|(k, t)| (t - &start[k]).square().sum(tch::Kind::Double).double_value(&[]))
+            .map(|(k, t)| {
+                (t - &start[k])
+                    .square()
+                    .sum(tch::Kind::Double)
+                    .double_value(&[])
+            })
             .sum::<f64>()
     };
     let (dw, dc) = (dist(&warm), dist(&cold));
@@ -474,7 +481,10 @@ fn a_stage_one_run_warm_started_from_another_starts_at_its_weights() {
         &["--from", s(&source), "--weights", s(&best)],
     ));
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && e.contains("--from with --weights"), "{e}");
+    assert!(
+        !o.status.success() && e.contains("--from with --weights"),
+        "{e}"
+    );
     for d in [source, warm, cold, both] {
         std::fs::remove_dir_all(d).ok();
     }

@@ -61,7 +61,12 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         serde_json::from_str(&std::fs::read_to_string(out.join("rows.json")).unwrap()).unwrap();
     let tables = rows_json["rows"][0]["predictions"].as_array().unwrap();
     assert_eq!(tables.len(), 2, "{rows_json}");
-    assert!(tables[1].as_str().unwrap().starts_with("predictions-seed2020/"));
+    assert!(
+        tables[1]
+            .as_str()
+            .unwrap()
+            .starts_with("predictions-seed2020/")
+    );
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(results.join("metrics.json")).unwrap())
             .unwrap();
@@ -113,13 +118,20 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     // The seed spread: each seed's own estimate of every row and control, and their sd.
     let seeds = &metrics["seeds"];
     assert_eq!(seeds["seeds"], 2, "{seeds}");
-    assert_eq!(seeds["rows"].as_array().unwrap().len(), 8, "seven rows and AP/PP*");
+    assert_eq!(
+        seeds["rows"].as_array().unwrap().len(),
+        8,
+        "seven rows and AP/PP*"
+    );
     assert_eq!(seeds["controls"].as_array().unwrap().len(), labels.len());
     let cell = &seeds["controls"][0]["metrics"]["mask_iou"]["hard"];
     assert_eq!(cell["per_seed"].as_array().unwrap().len(), 2, "{cell}");
     assert!(cell["sd"].as_f64().unwrap().is_finite(), "{cell}");
     let tex = std::fs::read_to_string(results.join("table1_seeds.tex")).unwrap();
-    assert!(tex.contains("\\pm") && tex.contains("SP/SP $-$ SP/PP*"), "{tex}");
+    assert!(
+        tex.contains("\\pm") && tex.contains("SP/SP $-$ SP/PP*"),
+        "{tex}"
+    );
 
     // A second run finds everything done.
     let o = evr().args(args).output().unwrap();

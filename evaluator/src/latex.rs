@@ -315,7 +315,11 @@ pub fn table1_seeds(e: &Evaluation) -> String {
             .map(|(m, g)| {
                 let v = c.values(m, g);
                 match crate::seeds::sd(v) {
-                    Some(sd) => format!("${}\\pm{}$", f(v.iter().sum::<f64>() / v.len() as f64), pct(sd)),
+                    Some(sd) => format!(
+                        "${}\\pm{}$",
+                        f(v.iter().sum::<f64>() / v.len() as f64),
+                        pct(sd)
+                    ),
                     None => "--".into(),
                 }
             })

@@ -176,7 +176,10 @@ pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> 
         }
         let tables: Vec<PathBuf> = r.predictions.paths().iter().map(|p| dir.join(p)).collect();
         let Some((first, others)) = tables.split_first() else {
-            return Err(err(&format!("rows[{i}].predictions"), "an empty list".into()));
+            return Err(err(
+                &format!("rows[{i}].predictions"),
+                "an empty list".into(),
+            ));
         };
         if let Some(r0) = rows.first() {
             let want = r0.other_seeds.len() + 1;

@@ -190,9 +190,15 @@ mod tests {
 
         let short = scores(RowName::SpSp, "s3.parquet", &[("i1", 0.4)]);
         let e = mean_over_seeds(&[a.clone(), short.clone()]).unwrap_err();
-        assert!(e.to_string().contains("s3.parquet") && e.to_string().contains("i2"), "{e}");
+        assert!(
+            e.to_string().contains("s3.parquet") && e.to_string().contains("i2"),
+            "{e}"
+        );
         let e = mean_over_seeds(&[short, a]).unwrap_err();
-        assert!(e.to_string().contains("instance i2 is not in s3.parquet"), "{e}");
+        assert!(
+            e.to_string().contains("instance i2 is not in s3.parquet"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -220,7 +226,10 @@ mod tests {
             assert!((x - want).abs() < 1e-12, "{d:?}");
         }
         // Step 1 − step 0 of SP/SP is a control too (0 here: both steps hold the same scores).
-        assert_eq!(s.controls[1].values(Metric::BoxIou, Group::All), [0.0, 0.0, 0.0]);
+        assert_eq!(
+            s.controls[1].values(Metric::BoxIou, Group::All),
+            [0.0, 0.0, 0.0]
+        );
         assert_eq!(sd(&[1.0]), None);
     }
 }

@@ -92,6 +92,10 @@ fn is_one(v: &usize) -> bool {
     *v == 1
 }
 
+fn is_zero_u64(v: &u64) -> bool {
+    *v == 0
+}
+
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
@@ -205,6 +209,9 @@ pub struct StageConfig {
     /// (the best checkpoint is kept); absent or null: train all `epochs`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub patience: Option<u64>,
+    /// Early stopping never ends a run before this many epochs (default 0).
+    #[serde(default, skip_serializing_if = "is_zero_u64")]
+    pub min_epochs: u64,
     /// Learning-rate schedule.
     pub schedule: LrSchedule,
 }

@@ -125,7 +125,10 @@ mod tests {
             }
             let xs = Tensor::randn([2, 2, 6, 3, 7], (Kind::Float, Device::Cpu));
             let ys = g.seq(&xs);
-            (ys.select(1, 1) - ys.select(1, 0)).abs().mean(Kind::Float).double_value(&[])
+            (ys.select(1, 1) - ys.select(1, 0))
+                .abs()
+                .mean(Kind::Float)
+                .double_value(&[])
         };
         // With z ≈ σ(−3) ≈ 0.05 the second step moves the state far less than with z ≈ 0.5.
         assert!(change(-3.0) < 0.3 * change(0.0));

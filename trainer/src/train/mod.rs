@@ -402,6 +402,7 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
     let mut finished = true;
     let early = early_stop::EarlyStop {
         patience: stage_cfg.patience,
+        min_epochs: stage_cfg.min_epochs,
     };
     let mut stopped_early = early.exhausted(&pos) && pos.epoch < epochs;
     let micro = stage_cfg.micro_batch.unwrap_or(stage_cfg.batch);
