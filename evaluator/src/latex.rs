@@ -314,13 +314,9 @@ pub fn table1_seeds(e: &Evaluation) -> String {
             .flat_map(|&m| Group::TABLE.map(move |g| (m, g)))
             .map(|(m, g)| {
                 let v = c.values(m, g);
-                match crate::seeds::sd(v) {
-                    Some(sd) => format!(
-                        "${}\\pm{}$",
-                        f(v.iter().sum::<f64>() / v.len() as f64),
-                        pct(sd)
-                    ),
-                    None => "--".into(),
+                match (crate::seeds::mean(v), crate::seeds::sd(v)) {
+                    (Some(m), Some(sd)) => format!("${}\\pm{}$", f(m), pct(sd)),
+                    _ => "--".into(),
                 }
             })
             .collect();

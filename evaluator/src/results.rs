@@ -186,7 +186,7 @@ fn seeds_json(e: &Evaluation) -> Value {
                     g.name().into(),
                     json!({
                         "per_seed": v,
-                        "mean": v.iter().sum::<f64>() / v.len() as f64,
+                        "mean": crate::seeds::mean(v),
                         "sd": crate::seeds::sd(v),
                     }),
                 );

@@ -85,13 +85,18 @@ impl SeedCells {
     }
 }
 
+/// The mean; None without values.
+pub fn mean(xs: &[f64]) -> Option<f64> {
+    (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+}
+
 /// The sample standard deviation (n − 1); None below two values.
 pub fn sd(xs: &[f64]) -> Option<f64> {
     let n = xs.len();
     if n < 2 {
         return None;
     }
-    let mean = xs.iter().sum::<f64>() / n as f64;
+    let mean = mean(xs)?;
     Some((xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt())
 }
 
