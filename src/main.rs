@@ -70,7 +70,7 @@ fn main() {
     let manifests = cli
         .manifests
         .clone()
-        .unwrap_or_else(evr_generator::profile::default_manifests_dir);
+        .unwrap_or_else(evr_core::profile::default_manifests_dir);
     let result: Result<()> = match cli.command {
         Command::Profiles(a) => commands::profiles::run(a, &manifests),
         Command::House(a) => commands::house::run(a, &manifests),

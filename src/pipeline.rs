@@ -14,12 +14,12 @@
 //! and its rollouts serve every seed's AP run (stage 2 is the longest step; the seeds measure
 //! the perception's training noise).
 use anyhow::{Context, Result};
+use evr_core::profile::Split;
+use evr_core::shards::manifest::sha256_file;
+use evr_core::shards::{MANIFEST_FILE, Manifest};
 use evr_evaluator::protocol::{RowName, RowPaths, TrainRun};
 use evr_evaluator::run::{RunFile, RunRow, write_run};
-use evr_generator::profile::Split;
 use evr_generator::render::RendererOptions;
-use evr_generator::shards::manifest::sha256_file;
-use evr_generator::shards::{MANIFEST_FILE, Manifest};
 use evr_trainer::data::Paths;
 use evr_trainer::model::config::{ModelConfig, WarmStart};
 use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
@@ -207,7 +207,7 @@ fn verify(data: &Path) -> Result<String> {
     if std::fs::read_to_string(&marker).is_ok_and(|t| t.trim() == manifest_sha) {
         return Ok("already verified".into());
     }
-    let v = evr_generator::shards::verify::verify_dataset(data)?;
+    let v = evr_core::shards::verify::verify_dataset(data)?;
     std::fs::write(&marker, format!("{manifest_sha}\n"))
         .with_context(|| format!("writing {}", marker.display()))?;
     Ok(format!(

@@ -258,11 +258,11 @@ fn verify_catches_corruption() {
 /// Replaces frame 3's visible mask of row 0 by a full-image mask and rewrites the file and its
 /// manifest entry, as a careless edit would.
 fn doctor_mask(dir: &Path, name: &str) {
-    use evr_generator::shards::manifest::{Manifest, sha256_file};
-    use evr_generator::shards::read::read_file;
-    use evr_generator::shards::rle::Rle;
-    use evr_generator::shards::schema::EpisodeRecord;
-    use evr_generator::shards::write::{ShardWriter, WriterOptions};
+    use evr_core::shards::manifest::{Manifest, sha256_file};
+    use evr_core::shards::read::read_file;
+    use evr_core::shards::rle::Rle;
+    use evr_core::shards::schema::EpisodeRecord;
+    use evr_core::shards::write::{ShardWriter, WriterOptions};
     let path = dir.join(name);
     let mut rows: Vec<EpisodeRecord> = read_file(&path).unwrap();
     let [h, w] = rows[0].visible_mask[3].size;
@@ -328,7 +328,7 @@ fn the_dataset_card_loads_with_hugging_face_datasets() {
     assert!(text.starts_with("---\npretty_name:") && text.contains("arXiv:1904.04404"));
     let out = python_script("load_card.py", r);
     let got: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
-    let m = evr_generator::shards::manifest::Manifest::load_dir(r).unwrap();
+    let m = evr_core::shards::manifest::Manifest::load_dir(r).unwrap();
     let rows = |table: &str, split: &str| -> u64 {
         m.files
             .iter()
@@ -420,13 +420,13 @@ fn plan_only_checks_quotas_without_rendering() {
 /// T ends with the target hidden.
 #[test]
 fn world_and_episode_reproduce_the_stored_rows() {
-    use evr_generator::actions::Action;
+    use evr_core::actions::Action;
+    use evr_core::shards::manifest::{Manifest, TableKind};
+    use evr_core::shards::read::read_file;
+    use evr_core::shards::schema::{EpisodeRecord, InstanceRecord, PathKind};
     use evr_generator::episode::{EpisodeSpec, render_episode};
     use evr_generator::house::build_scene;
     use evr_generator::render::{Renderer, RendererOptions};
-    use evr_generator::shards::manifest::{Manifest, TableKind};
-    use evr_generator::shards::read::read_file;
-    use evr_generator::shards::schema::{EpisodeRecord, InstanceRecord, PathKind};
     use evr_generator::world::{World, random_path_rng};
     use std::collections::BTreeMap;
     let dir = reference();
@@ -535,7 +535,7 @@ fn render_a_dataset_instance() {
 /// CPU renders other pixels. A change of generation on purpose updates that file and the docs.
 #[test]
 fn the_fixture_regenerates_to_the_recorded_bytes() {
-    use evr_generator::shards::manifest::sha256_file;
+    use evr_core::shards::manifest::sha256_file;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let recorded = std::fs::read_to_string(root.join("tests/fixture.sha256")).unwrap();
     let mut differ = Vec::new();
@@ -570,7 +570,7 @@ fn the_fixture_regenerates_to_the_recorded_bytes() {
 /// docs/generate.md on the developers' box; that manifest holds every file's sha256.
 #[test]
 fn the_quick_profile_regenerates_to_the_recorded_manifest() {
-    use evr_generator::shards::manifest::sha256_file;
+    use evr_core::shards::manifest::sha256_file;
     let d = tmp("quick");
     ok(&[
         "generate",

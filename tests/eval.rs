@@ -1,11 +1,11 @@
 //! End to end: `evr eval` on a synthetic fixture dataset and hand-made predictions tables (no
 //! training), checking the numbers it must produce, its outputs and its one-line errors.
-use evr_generator::bbox::PixelBox;
-use evr_generator::categories::Category;
-use evr_generator::profile::{Profile, Split};
-use evr_generator::shards::manifest::sha256_file;
-use evr_generator::shards::synth::{synthetic_instance, write_synthetic_dataset};
-use evr_generator::shards::{
+use evr_core::bbox::PixelBox;
+use evr_core::categories::Category;
+use evr_core::profile::{Profile, Split};
+use evr_core::shards::manifest::sha256_file;
+use evr_core::shards::synth::{synthetic_instance, write_synthetic_dataset};
+use evr_core::shards::{
     EpisodeRecord, InstanceRecord, MANIFEST_FILE, Manifest, PathKind, PredictionRecord, Rle,
     RolloutInfo, ShardWriter, WriterOptions,
 };

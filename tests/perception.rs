@@ -2,10 +2,10 @@
 //! loader's order and batches, named errors on broken shards, a tiny model overfitting a few
 //! real episodes, SIGKILL + `--resume` ending bit-identical to an uninterrupted run, and
 //! `evr predict` writing a predictions table that reads back.
-use evr_generator::categories::Category;
-use evr_generator::mask::Mask;
-use evr_generator::profile::Split;
-use evr_generator::shards::{PredictionRecord, read_file};
+use evr_core::categories::Category;
+use evr_core::mask::Mask;
+use evr_core::profile::Split;
+use evr_core::shards::{PredictionRecord, read_file};
 use evr_trainer::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use evr_trainer::model::config::ModelConfig;
 use std::path::Path;

@@ -4,10 +4,10 @@
 //! loader, restarts without redoing work, and feeds stage 3.
 mod common;
 use common::*;
-use evr_generator::actions::Action;
-use evr_generator::profile::Split;
+use evr_core::actions::Action;
+use evr_core::profile::Split;
+use evr_core::shards::{EpisodeRecord, InstanceRecord, Manifest, PathKind, codec, read_file};
 use evr_generator::render::RendererOptions;
-use evr_generator::shards::{EpisodeRecord, InstanceRecord, Manifest, PathKind, codec, read_file};
 use evr_trainer::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View, read_instances};
 use evr_trainer::model::TemporalMaskRcnn;
 use evr_trainer::model::config::ModelConfig;
@@ -59,7 +59,7 @@ fn the_environment_replays_stored_shortest_paths_byte_for_byte() {
     let m = Manifest::load_dir(data).unwrap();
     let (_, instances) = read_instances(data, Split::Train).unwrap();
     let mut stored: Vec<EpisodeRecord> = Vec::new();
-    for f in m.files_of(evr_generator::shards::TableKind::Episodes, Split::Train) {
+    for f in m.files_of(evr_core::shards::TableKind::Episodes, Split::Train) {
         stored.extend(read_file::<EpisodeRecord>(&data.join(&f.name)).unwrap());
     }
     let insts: Vec<_> = instances.iter().take(5).cloned().collect();

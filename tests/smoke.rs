@@ -1,20 +1,20 @@
 //! Smoke test: both toolchains work on this machine — one real wgpu frame of a generated house
 //! and one libtorch forward pass.
+use evr_core::profile::Profile;
+use evr_core::rng::Rng;
 use evr_generator::house::build_scene;
 use evr_generator::nav::sample_pose_near;
-use evr_generator::profile::Profile;
 use evr_generator::render::{Renderer, RendererOptions};
-use evr_generator::rng::Rng;
 use evr_generator::world::World;
 
 #[test]
 fn wgpu_renders_a_house_frame() {
-    let manifests = evr_generator::profile::default_manifests_dir();
+    let manifests = evr_core::profile::default_manifests_dir();
     let p = Profile::resolve("fixture", &manifests).unwrap();
     let w = World::generate(&p, "house-0000").unwrap();
     let (h, g) = (&w.house, &w.grid);
     let bed = h
-        .targets(evr_generator::categories::Category::Bed)
+        .targets(evr_core::categories::Category::Bed)
         .next()
         .unwrap();
     let pose = sample_pose_near(

@@ -8,11 +8,11 @@
 //! Figure 3); `evr generate`, `evr merge` and `evr rollout` call [`write`].
 use crate::dataset_stats::{self, DatasetStats};
 use crate::error::Result;
-use evr_generator::profile::Split;
-use evr_generator::shards::TableKind;
-use evr_generator::shards::manifest::Manifest;
-use evr_generator::shards::schema::columns::{episode_columns, instance_columns};
-use evr_generator::shards::schema::{EpisodeRecord, InstanceRecord, hf_yaml_features};
+use evr_core::profile::Split;
+use evr_core::shards::TableKind;
+use evr_core::shards::manifest::Manifest;
+use evr_core::shards::schema::columns::{episode_columns, instance_columns};
+use evr_core::shards::schema::{EpisodeRecord, InstanceRecord, hf_yaml_features};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -302,7 +302,7 @@ fn card(dir: &Path) -> Result<(String, DatasetStats)> {
                  textures in random colours, {} target \
                  categories), not scans: appearance is far simpler than the paper's SUNCG houses, \
                  and results are not comparable in absolute terms.",
-                evr_generator::categories::Category::ALL.len()
+                evr_core::categories::Category::ALL.len()
             ),
             format!(
                 "- Amodal masks end at the canvas border: an object reaching past it is cut there. \
@@ -356,7 +356,7 @@ pub fn write(dir: &Path) -> Result<PathBuf> {
     let (text, stats) = card(dir)?;
     dataset_stats::write_report(&stats, &dir.join(STATS_DIR))?;
     let path = dir.join(CARD_FILE);
-    evr_generator::error::write_atomic(&path, text.as_bytes())?;
+    evr_core::error::write_atomic(&path, text.as_bytes())?;
     Ok(path)
 }
 

@@ -2,10 +2,10 @@
 //! paper's appendix table and Figure 3), the hard fractions spec §4 aims at, and the
 //! visibility histogram.
 use crate::error::Result;
-use evr_generator::categories::Category;
-use evr_generator::profile::Split;
-use evr_generator::shards::manifest::Manifest;
-use evr_generator::shards::schema::{Difficulty, InstanceRecord};
+use evr_core::categories::Category;
+use evr_core::profile::Split;
+use evr_core::shards::manifest::Manifest;
+use evr_core::shards::schema::{Difficulty, InstanceRecord};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -266,8 +266,8 @@ pub fn object_occurrences(s: &DatasetStats, out: &Path) -> Result<()> {
 
 /// Writes `stats.md`, `stats.tex`, `stats.json` and `figure3.png` into `dir`.
 pub fn write_report(s: &DatasetStats, dir: &Path) -> Result<()> {
-    use evr_generator::error::{Error as GenError, write_atomic};
-    std::fs::create_dir_all(dir).map_err(|e| GenError::io(dir, e))?;
+    use evr_core::error::{Error as CoreError, write_atomic};
+    std::fs::create_dir_all(dir).map_err(|e| CoreError::io(dir, e))?;
     write_atomic(&dir.join("stats.md"), markdown(s).as_bytes())?;
     write_atomic(&dir.join("stats.tex"), latex(s).as_bytes())?;
     write_atomic(&dir.join("stats.json"), json(s).to_string().as_bytes())?;
@@ -277,8 +277,8 @@ pub fn write_report(s: &DatasetStats, dir: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use evr_generator::bbox::PixelBox;
-    use evr_generator::pose::Pose;
+    use evr_core::bbox::PixelBox;
+    use evr_core::pose::Pose;
 
     fn row(split: Split, c: Category, vis: f32) -> InstanceRecord {
         InstanceRecord {

@@ -4,7 +4,10 @@ use std::path::PathBuf;
 /// Everything that can go wrong in the evaluator, each naming what it concerns.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The generator library failed (manifests, shards).
+    /// The shared layer failed (manifests, shards, profiles, files).
+    #[error(transparent)]
+    Core(#[from] evr_core::Error),
+    /// The world library failed (houses and their maps, for the browser).
     #[error(transparent)]
     Generator(#[from] evr_generator::Error),
     /// A figure could not be drawn or written.

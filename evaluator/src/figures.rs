@@ -294,7 +294,7 @@ pub fn policy_curves(metrics: &Path, out: &Path) -> Result<()> {
             "update",
             out,
         )?;
-        for (k, a) in evr_generator::actions::Action::ALL.iter().enumerate() {
+        for (k, a) in evr_core::actions::Action::ALL.iter().enumerate() {
             let col = Palette99::pick(k).to_rgba();
             c.draw_series(LineSeries::new(
                 train.iter().filter_map(|p| p.2.get(k).map(|f| (p.0, *f))),

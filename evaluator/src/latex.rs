@@ -2,7 +2,7 @@
 //! of each column in bold), its intervals and paired differences, and the per-category table.
 //! Each is a `table*` that compiles in a plain `article` with `\usepackage{booktabs}`.
 use crate::protocol::{Evaluation, Group, Metric, PairResult, RowName, RowResult};
-use evr_generator::categories::Category;
+use evr_core::categories::Category;
 
 /// A fraction as percent with one decimal (`0.9287` → `92.9`); never `-0.0`.
 pub fn pct(x: f64) -> String {
@@ -413,7 +413,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::bootstrap::{Bootstrap, Estimate};
     use crate::protocol::{ControlKind, ControlResult};
-    use evr_generator::profile::Split;
+    use evr_core::profile::Split;
     use std::collections::BTreeMap;
 
     #[test]

@@ -8,9 +8,9 @@
 //! region. The formula |P∩G∩O| / |(P∪G)∩O| with O = G ∖ V, an earlier reading, reduces to
 //! |P∩O| / |O| (coverage: a full-canvas prediction scores 1); it is kept as `occ_coverage`,
 //! never under Occ-IoU's name.
-use evr_generator::bbox::PixelBox;
-use evr_generator::categories::Category;
-use evr_generator::mask::Mask;
+use evr_core::bbox::PixelBox;
+use evr_core::categories::Category;
+use evr_core::mask::Mask;
 
 /// What a model predicted for the target in one frame (amodal box in image coordinates,
 /// amodal mask on the canvas).

@@ -5,12 +5,12 @@
 use crate::error::{Error, Result};
 use crate::metrics::{Prediction, Scores, Truth, score};
 use arrow_array::{Array, ListArray, RecordBatch, StringArray, StructArray};
-use evr_generator::bbox::PixelBox;
-use evr_generator::canvas::Canvas;
-use evr_generator::categories::Category;
-use evr_generator::mask::Mask;
-use evr_generator::profile::Split;
-use evr_generator::shards::{
+use evr_core::bbox::PixelBox;
+use evr_core::canvas::Canvas;
+use evr_core::categories::Category;
+use evr_core::mask::Mask;
+use evr_core::profile::Split;
+use evr_core::shards::{
     Difficulty, EpisodeRecord, InstanceRecord, Manifest, PathKind, PredictionRecord, Rle,
     ShardReader, TableKind,
 };
@@ -95,7 +95,7 @@ pub fn load_truth(dir: &Path, manifest: &Manifest, split: Split) -> Result<Split
                 let (visible, amodal) = match (visible, amodal) {
                     (Ok(v), Ok(a)) => (v, a),
                     (Err(m), _) | (_, Err(m)) => {
-                        return Err(Error::Generator(evr_generator::Error::shard(
+                        return Err(Error::Core(evr_core::Error::shard(
                             &path,
                             None,
                             format!("row group {g}: {m}"),

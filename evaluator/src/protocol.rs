@@ -6,9 +6,9 @@ use crate::bootstrap::{Bootstrap, Estimate, mean_ci, paired_ci};
 use crate::error::{Error, Result};
 use crate::metrics::Scores;
 use crate::predictions::{ScoredStep, SplitTruth};
-use evr_generator::categories::Category;
-use evr_generator::profile::Split;
-use evr_generator::shards::{Difficulty, PathKind, PredictionRecord};
+use evr_core::categories::Category;
+use evr_core::profile::Split;
+use evr_core::shards::{Difficulty, PathKind, PredictionRecord};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
@@ -772,9 +772,9 @@ pub struct Computed {
 mod tests {
     use super::*;
     use crate::predictions::InstanceTruth;
-    use evr_generator::bbox::PixelBox;
-    use evr_generator::canvas::Canvas;
-    use evr_generator::shards::Rle;
+    use evr_core::bbox::PixelBox;
+    use evr_core::canvas::Canvas;
+    use evr_core::shards::Rle;
 
     fn truth(ids: &[(&str, Category, Difficulty)]) -> SplitTruth {
         let instances = ids

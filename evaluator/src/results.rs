@@ -10,7 +10,7 @@ use crate::paper_figures::{self, FigureOutcome, PathSet};
 use crate::protocol::{Computed, Evaluation, Group, Metric};
 use arrow_array::{ArrayRef, Float32Array, RecordBatch, StringArray, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
-use evr_generator::error::{tmp_path, write_atomic};
+use evr_core::error::{tmp_path, write_atomic};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;

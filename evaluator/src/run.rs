@@ -6,9 +6,9 @@ use crate::error::{Error, Result};
 use crate::paper_figures::{PathSet, load_trajectories};
 use crate::predictions::{SplitTruth, load_truth, score_records};
 use crate::protocol::{self, Computed, DEFAULT_PAIRS, Evaluation, RowName};
-use evr_generator::profile::Split;
-use evr_generator::shards::manifest::sha256_file;
-use evr_generator::shards::{MANIFEST_FILE, Manifest, PathKind, PredictionRecord, read_file};
+use evr_core::profile::Split;
+use evr_core::shards::manifest::sha256_file;
+use evr_core::shards::{MANIFEST_FILE, Manifest, PathKind, PredictionRecord, read_file};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -103,7 +103,7 @@ pub fn write_run(dir: &Path, f: &RunFile) -> Result<PathBuf> {
         path: path.clone(),
         message: e.to_string(),
     })?;
-    evr_generator::error::write_atomic(&path, format!("{text}\n").as_bytes())?;
+    evr_core::error::write_atomic(&path, format!("{text}\n").as_bytes())?;
     Ok(path)
 }
 

@@ -159,8 +159,8 @@ pub fn spread(per_seed: &[Vec<RowScores>], step: u32) -> Option<SeedSpread> {
 mod tests {
     use super::*;
     use crate::protocol::{InstanceScore, RowName};
-    use evr_generator::categories::Category;
-    use evr_generator::shards::Difficulty;
+    use evr_core::categories::Category;
+    use evr_core::shards::Difficulty;
 
     fn scores(row: RowName, file: &str, vals: &[(&str, f64)]) -> RowScores {
         let at: StepScores = vals

@@ -3,7 +3,7 @@
 //! `cargo run --release -p evr-generator --example bench_render -- [--size paper|ci|WxH+B]
 //!  [--threads N] [--frames N] [--boxes N] [--backend vulkan|gl|auto] [--adapter NAME]
 //!  [--masks]` — `--masks` times the mask-only path (`target_masks_batch`, one thread) instead.
-use evr_generator::camera::CameraConfig;
+use evr_core::camera::CameraConfig;
 use evr_generator::render::bench::{BenchOptions, bench, demo_poses, demo_scene};
 use evr_generator::render::{Backend, Renderer, RendererOptions};
 use evr_generator::{Error, Result};

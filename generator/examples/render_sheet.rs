@@ -1,7 +1,7 @@
 //! Renders a few poses of the demo room and writes a contact sheet and the first frame's PNGs.
 //!
 //! `cargo run --release -p evr-generator --example render_sheet -- OUT_DIR`
-use evr_generator::camera::CameraConfig;
+use evr_core::camera::CameraConfig;
 use evr_generator::render::bench::{demo_poses, demo_scene};
 use evr_generator::render::sheet::{SheetCell, contact_sheet, save_frame_pngs, save_rgb_png};
 use evr_generator::render::{Renderer, RendererOptions};

@@ -11,19 +11,20 @@
 //!
 //! A group's file appears under its final name only when complete (temp file + rename), so a
 //! restart keeps finished groups (after checking their footer and row count) and redoes the rest.
-use crate::bbox::PixelBox;
-use crate::categories::Category;
 use crate::episode::{EpisodeSpec, render_episode};
-use crate::error::{Error, Result, write_atomic};
+use crate::error::{Error, Result};
 use crate::house::build_scene;
-use crate::profile::{HouseLists, Profile, Split};
 use crate::render::{GpuScene, Renderer, RendererOptions, TargetMasks};
-use crate::shards::manifest::{FileEntry, Manifest, TableKind};
-use crate::shards::read::read_file_info;
-use crate::shards::schema::{Difficulty, EpisodeRecord, InstanceRecord, PathKind};
-use crate::shards::write::{ShardWriter, WriterOptions};
 use crate::spawn::{self, HouseSpawns, Rejections, Spawn};
 use crate::world::{World, random_path_rng};
+use evr_core::bbox::PixelBox;
+use evr_core::categories::Category;
+use evr_core::error::write_atomic;
+use evr_core::profile::{HouseLists, Profile, Split};
+use evr_core::shards::manifest::{FileEntry, Manifest, TableKind};
+use evr_core::shards::read::read_file_info;
+use evr_core::shards::schema::{Difficulty, EpisodeRecord, InstanceRecord, PathKind};
+use evr_core::shards::write::{ShardWriter, WriterOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -65,7 +66,7 @@ impl ShardSpec {
     /// Manifest file name of this part.
     pub fn manifest_name(&self) -> String {
         if self.n == 1 {
-            crate::shards::manifest::MANIFEST_FILE.to_string()
+            evr_core::shards::manifest::MANIFEST_FILE.to_string()
         } else {
             format!("dataset.part-{}-of-{}.json", self.k, self.n)
         }
@@ -89,15 +90,7 @@ pub struct GenerateOptions {
     pub plan_only: bool,
 }
 
-/// Progress reports for the caller's progress bars.
-pub trait Progress: Sync {
-    /// A new phase of `total` steps begins.
-    fn start(&self, what: &str, total: u64);
-    /// One step done.
-    fn inc(&self, n: u64);
-    /// The phase ended.
-    fn finish(&self);
-}
+use evr_core::progress::Progress;
 
 /// What a run did.
 #[derive(Debug, Clone, Default, serde::Serialize)]
@@ -226,13 +219,13 @@ pub fn choose(split: Split, plans: &[HouseSpawns], p: &Profile) -> Result<Vec<Ve
         .map(|h| h.candidates.iter().map(|(c, v)| (*c, v.len())).collect())
         .collect();
     let take = spawn::allocate(&counts, &p.split(split).quota).map_err(|(c, avail, q)| {
-        Error::Profile {
+        Error::from(evr_core::Error::Profile {
             profile: p.name.clone(),
             field: format!("splits.{}.quota.{c}", split.name()),
             message: format!(
                 "only {avail} valid spawns found in the split's houses for a quota of {q}"
             ),
-        }
+        })
     })?;
     Ok(plans
         .iter()
@@ -484,7 +477,7 @@ fn write_instances(
     for r in rows {
         w.append(r)?;
     }
-    w.finish()
+    Ok(w.finish()?)
 }
 
 /// Generates (or resumes) the dataset part described by `opts`.
@@ -632,7 +625,7 @@ fn file_entry(dir: &Path, name: &str, table: TableKind, split: Split) -> Result<
         split,
         rows: info.rows,
         bytes,
-        sha256: crate::shards::manifest::sha256_file(&path)?,
+        sha256: evr_core::shards::manifest::sha256_file(&path)?,
     })
 }
 
@@ -674,6 +667,6 @@ pub fn merge(dir: &Path) -> Result<Manifest> {
     }
     let m = Manifest::merge(&parts)?;
     m.verify_files(dir)?;
-    m.save(&dir.join(crate::shards::manifest::MANIFEST_FILE))?;
+    m.save(&dir.join(evr_core::shards::manifest::MANIFEST_FILE))?;
     Ok(m)
 }

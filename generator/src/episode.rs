@@ -1,14 +1,14 @@
 //! One episode rendered into its shard record: the start pose followed along a T-step path,
 //! frames I_0 … I_T with the target's visible and amodal masks. Used by dataset generation,
 //! `evr render` and policy rollouts (path kind `active`), so the three store identical rows.
-use crate::actions::Action;
 use crate::error::{Error, Result};
-use crate::pose::Pose;
-use crate::profile::{ShardConfig, Split};
 use crate::render::{GpuScene, Renderer};
-use crate::shards::codec;
-use crate::shards::schema::{EpisodeRecord, FrameImage, PathKind};
 use crate::world::World;
+use evr_core::actions::Action;
+use evr_core::pose::Pose;
+use evr_core::profile::{ShardConfig, Split};
+use evr_core::shards::codec;
+use evr_core::shards::schema::{EpisodeRecord, FrameImage, PathKind};
 
 /// What to render: an instance's start, its target and the path taken.
 #[derive(Debug, Clone, Copy)]

@@ -1,6 +1,6 @@
 //! Scene geometry for the renderer: one triangle soup per house, objects as contiguous index
 //! ranges (so one object can be drawn alone for its amodal mask), a material table for shading.
-use crate::categories::Kind;
+use evr_core::categories::Kind;
 use glam::{Mat3, Vec3};
 use serde::{Deserialize, Serialize};
 

@@ -8,18 +8,18 @@
 //! are accepted or the attempt budget is spent. Which of a house's candidates become instances
 //! is decided afterwards by [`allocate`], from the candidate counts alone, so that every split
 //! meets its quota exactly.
-use crate::actions::Action;
-use crate::bbox::PixelBox;
-use crate::camera::CameraConfig;
-use crate::categories::Category;
 use crate::error::Result;
 use crate::nav;
-use crate::pose::Pose;
-use crate::profile::{Profile, Split};
 use crate::render::{GpuScene, Renderer, TargetMasks};
-use crate::rng::Rng;
-use crate::shards::schema::Difficulty;
 use crate::world::World;
+use evr_core::actions::Action;
+use evr_core::bbox::PixelBox;
+use evr_core::camera::CameraConfig;
+use evr_core::categories::Category;
+use evr_core::pose::Pose;
+use evr_core::profile::{Profile, Split};
+use evr_core::rng::Rng;
+use evr_core::shards::schema::Difficulty;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

@@ -2,14 +2,14 @@
 //! agent radius, grid cell and goal radius. Everything that moves an agent — spawn sampling,
 //! dataset episodes, `evr render`, the RL environment and rollouts — goes through [`World`], so
 //! "build the grid", "plan the shortest path" and "roll out, then prepend the start" exist once.
-use crate::actions::{Action, ActionConfig};
-use crate::camera::CameraConfig;
 use crate::error::{Error, Result};
 use crate::house::{HouseSpec, Object};
 use crate::nav::{self, Goal, NavGrid, PlanError};
-use crate::pose::Pose;
-use crate::profile::{NavConfig, Profile};
-use crate::rng::Rng;
+use evr_core::actions::{Action, ActionConfig};
+use evr_core::camera::CameraConfig;
+use evr_core::pose::Pose;
+use evr_core::profile::{NavConfig, Profile};
+use evr_core::rng::Rng;
 use std::sync::Arc;
 
 /// Generates house `id` of a profile: the first attempt that is a valid layout and passes the

@@ -1,8 +1,8 @@
 //! `evr bench …`: benchmarks whose last output line is one JSON object.
 use anyhow::Result;
+use evr_core::profile::{HouseLists, Profile, Split};
+use evr_core::rng::Rng;
 use evr_generator::nav;
-use evr_generator::profile::{HouseLists, Profile, Split};
-use evr_generator::rng::Rng;
 use evr_generator::world::World;
 use rayon::prelude::*;
 use std::path::Path;
@@ -203,7 +203,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
     match a.what {
         What::Houses { profile, queries } => houses(&profile, queries, manifests),
         What::Codec { width, height, n } => {
-            let t = evr_generator::shards::codec::bench_codecs(width, height, n)?;
+            let t = evr_core::shards::codec::bench_codecs(width, height, n)?;
             for c in &t {
                 tracing::info!("{:<28} {:>8.1} KB {:>8.2} ms", c.codec, c.kb, c.ms);
             }
@@ -595,7 +595,7 @@ fn scratch_dataset(
     use evr_generator::dataset::{GenerateOptions, ShardSpec};
     let full = Profile::resolve(profile, manifests)?;
     let dir = out.join(&full.name);
-    if dir.join(evr_generator::shards::MANIFEST_FILE).is_file() {
+    if dir.join(evr_core::shards::MANIFEST_FILE).is_file() {
         return Ok(dir);
     }
     let (p, _) = bench_profile(&full, houses);

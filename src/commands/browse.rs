@@ -2,8 +2,8 @@
 //! `file://` (`docs/browse.md`); ends with one JSON line saying what was written.
 use super::generate::Bars;
 use anyhow::{Result, anyhow};
+use evr_core::profile::Split;
 use evr_evaluator::browse::{BrowseOptions, write_site};
-use evr_generator::profile::Split;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 

@@ -1,8 +1,9 @@
 //! `evr generate`: regenerate a profile's dataset into sharded Parquet (resumable, splittable).
 use super::render::RenderArgs;
 use anyhow::Result;
-use evr_generator::dataset::{self, GenerateOptions, GenerateReport, Progress, ShardSpec};
-use evr_generator::profile::{HouseLists, Profile, Split};
+use evr_core::profile::{HouseLists, Profile, Split};
+use evr_core::progress::Progress;
+use evr_generator::dataset::{self, GenerateOptions, GenerateReport, ShardSpec};
 use indicatif::ProgressBar;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;

@@ -1,8 +1,8 @@
 //! `evr house`: look at one house — spec JSON, top-down map (optionally with a shortest path),
 //! glTF export.
 use anyhow::{Context, Result, anyhow};
-use evr_generator::pose::Pose;
-use evr_generator::profile::Profile;
+use evr_core::pose::Pose;
+use evr_core::profile::Profile;
 use evr_generator::viz::{TopDown, write_glb};
 use evr_generator::world::World;
 use std::path::{Path, PathBuf};
@@ -51,7 +51,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         grid.free_area_m2()
     );
     if let Some(p) = &a.json {
-        evr_generator::error::write_atomic(p, house.to_json().as_bytes())?;
+        evr_core::error::write_atomic(p, house.to_json().as_bytes())?;
     }
     if let Some(p) = &a.gltf {
         write_glb(house, p)?;

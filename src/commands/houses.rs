@@ -1,9 +1,9 @@
 //! `evr houses`: synthesise every house of a profile and print statistics per split, showing
 //! whether the instance quotas can be met.
 use anyhow::Result;
-use evr_generator::categories::Category;
+use evr_core::categories::Category;
+use evr_core::profile::{HouseLists, Profile, Split};
 use evr_generator::house::HouseSpec;
-use evr_generator::profile::{HouseLists, Profile, Split};
 use evr_generator::world::World;
 use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;

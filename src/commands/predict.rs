@@ -1,7 +1,7 @@
 //! `evr predict`: a trained perception model over a split, writing the predictions table the
 //! evaluator reads. Ends with one JSON line (output, rows, last-step metrics, seconds).
 use anyhow::{Context, Result};
-use evr_generator::profile::Split;
+use evr_core::profile::Split;
 use evr_trainer::data::Paths;
 use evr_trainer::predict::{self, PredictOptions};
 use std::path::PathBuf;

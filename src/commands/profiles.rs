@@ -1,6 +1,6 @@
 //! `evr profiles`: list and validate the profiles, or print one.
 use anyhow::Result;
-use evr_generator::profile::{HouseLists, Profile, Split, list_profiles};
+use evr_core::profile::{HouseLists, Profile, Split, list_profiles};
 use std::path::Path;
 
 /// Arguments of `evr profiles`.

@@ -1,15 +1,15 @@
 //! `evr render`: render one pose of a house (RGB, id map, depth, target masks as PNG), or a
 //! whole shortest-path episode as a contact sheet — for any pose, or for a dataset instance.
 use anyhow::{Context, Result, anyhow};
-use evr_generator::actions::Action;
+use evr_core::actions::Action;
+use evr_core::pose::Pose;
+use evr_core::profile::{Profile, Split};
+use evr_core::shards::manifest::{Manifest, TableKind};
+use evr_core::shards::read::read_file;
+use evr_core::shards::schema::{InstanceRecord, PathKind};
 use evr_generator::episode::{EpisodeSpec, render_episode};
 use evr_generator::house::build_scene;
-use evr_generator::pose::Pose;
-use evr_generator::profile::{Profile, Split};
 use evr_generator::render::{Backend, Renderer, RendererOptions, sheet};
-use evr_generator::shards::manifest::{Manifest, TableKind};
-use evr_generator::shards::read::read_file;
-use evr_generator::shards::schema::{InstanceRecord, PathKind};
 use evr_generator::world::World;
 use std::path::{Path, PathBuf};
 

@@ -1,7 +1,7 @@
 //! `evr rollout`: a stage-2 policy's greedy paths for every instance of a split, rendered into
 //! episode shards (path kind `active`) that `evr verify` checks and the perception loader reads.
 use anyhow::{Context, Result};
-use evr_generator::profile::Split;
+use evr_core::profile::Split;
 use evr_trainer::policy::rollout::{RolloutOptions, rollout};
 use std::path::PathBuf;
 

@@ -11,7 +11,7 @@ pub struct Args {
 
 /// Runs the subcommand; the first failure names its file and row.
 pub fn run(a: Args) -> Result<()> {
-    let s = evr_generator::shards::verify::verify_dataset(&a.dir)?;
+    let s = evr_core::shards::verify::verify_dataset(&a.dir)?;
     println!(
         "ok: {} files, {} instances, {} episodes, {} frames",
         s.files, s.instances, s.episodes, s.frames

@@ -1,5 +1,6 @@
-//! EVR models and training (libtorch through tch). This crate reads the generator's shards and
-//! uses its renderer for stage-2 reinforcement learning; it never writes generator state.
+//! EVR models and training (libtorch through tch). This crate reads the shards through `evr-core`
+//! and uses the generator's world and renderer only for stage-2 reinforcement learning and
+//! rollouts; it never writes generator state.
 
 pub mod bench;
 pub mod data;
@@ -15,7 +16,10 @@ pub enum Error {
     /// libtorch reported an error.
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
-    /// The generator library failed (profiles, shards, rendering).
+    /// The shared layer failed (profiles, shards, masks, files).
+    #[error(transparent)]
+    Core(#[from] evr_core::Error),
+    /// The generator library failed (worlds, rendering).
     #[error(transparent)]
     Generator(#[from] evr_generator::Error),
     /// A model configuration file is unreadable or holds an impossible value.

@@ -5,10 +5,10 @@
 use super::images::{self, AMODAL, VISIBLE};
 use super::site::{Kind, Site};
 use crate::error::{Error, Result};
-use evr_generator::bbox::PixelBox;
-use evr_generator::pose::Pose;
-use evr_generator::profile::Split;
-use evr_generator::shards::{EpisodeRecord, Manifest, PathKind, Rle, ShardReader, TableKind};
+use evr_core::bbox::PixelBox;
+use evr_core::pose::Pose;
+use evr_core::profile::Split;
+use evr_core::shards::{EpisodeRecord, Manifest, PathKind, Rle, ShardReader, TableKind};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

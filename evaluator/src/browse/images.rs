@@ -1,10 +1,10 @@
 //! The site's generated images: masks as RGBA PNG overlays (the mask's pixels in one colour,
 //! the rest transparent, so the page stacks them on the frame and toggles them with CSS) and
 //! the instance's top-down map with its paths.
+use evr_core::mask::Mask;
+use evr_core::pose::Pose;
+use evr_core::shards::{PathKind, Rle};
 use evr_generator::house::Object;
-use evr_generator::mask::Mask;
-use evr_generator::pose::Pose;
-use evr_generator::shards::{PathKind, Rle};
 use evr_generator::viz::TopDown;
 use evr_generator::world::World;
 use image::ImageEncoder;

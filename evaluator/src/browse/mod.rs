@@ -26,12 +26,12 @@ use crate::error::{Error, Result};
 use crate::predictions::InstanceTruth;
 use crate::run::{RESULTS_DIR, RUN_FILE, RunSpec, check_rollout, load_run};
 use episodes::EpisodeView;
-use evr_generator::canvas::Canvas;
-use evr_generator::categories::Category;
-use evr_generator::dataset::Progress;
-use evr_generator::profile::Split;
-use evr_generator::shards::manifest::sha256_file;
-use evr_generator::shards::{Difficulty, InstanceRecord, MANIFEST_FILE, Manifest};
+use evr_core::canvas::Canvas;
+use evr_core::categories::Category;
+use evr_core::profile::Split;
+use evr_core::progress::Progress;
+use evr_core::shards::manifest::sha256_file;
+use evr_core::shards::{Difficulty, InstanceRecord, MANIFEST_FILE, Manifest};
 use evr_generator::world::World;
 use preds::RowPreds;
 use rayon::prelude::*;
@@ -163,7 +163,7 @@ pub fn write_site(o: &BrowseOptions, progress: &dyn Progress) -> Result<SiteRepo
                 let target = world
                     .object(r.object_id)
                     .ok()
-                    .filter(|o| o.kind == evr_generator::categories::Kind::Target(r.category));
+                    .filter(|o| o.kind == evr_core::categories::Kind::Target(r.category));
                 let name = format!("img/{slug}/map.png");
                 let png =
                     images::map_png(&world, target, &paths).map_err(|message| Error::Output {

@@ -5,11 +5,11 @@
 use super::episodes::{EpisodeView, FrameView};
 use super::images::{self, css};
 use super::preds::{RowPreds, StepView, row_slug};
-use evr_generator::actions::Action;
-use evr_generator::bbox::PixelBox;
-use evr_generator::canvas::Canvas;
-use evr_generator::categories::Category;
-use evr_generator::shards::{InstanceRecord, PathKind};
+use evr_core::actions::Action;
+use evr_core::bbox::PixelBox;
+use evr_core::canvas::Canvas;
+use evr_core::categories::Category;
+use evr_core::shards::{InstanceRecord, PathKind};
 use evr_generator::viz::category_color;
 use std::fmt::Write;
 

@@ -9,10 +9,10 @@ use crate::metrics::{Scores, score};
 use crate::predictions::{InstanceTruth, to_prediction};
 use crate::protocol::{self, RowName};
 use crate::run::RowSpec;
-use evr_generator::bbox::PixelBox;
-use evr_generator::canvas::Canvas;
-use evr_generator::categories::Category;
-use evr_generator::shards::{PathKind, PredictionRecord, read_file};
+use evr_core::bbox::PixelBox;
+use evr_core::canvas::Canvas;
+use evr_core::categories::Category;
+use evr_core::shards::{PathKind, PredictionRecord, read_file};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 

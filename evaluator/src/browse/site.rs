@@ -48,7 +48,7 @@ impl Site {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| err(dir, e))?;
         }
-        let tmp = evr_generator::error::tmp_path(&path);
+        let tmp = evr_core::error::tmp_path(&path);
         std::fs::write(&tmp, bytes).map_err(|e| err(&tmp, e))?;
         std::fs::rename(&tmp, &path).map_err(|e| err(&path, e))?;
         let counter = match kind {

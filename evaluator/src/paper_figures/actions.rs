@@ -1,15 +1,15 @@
 //! The action distributions at steps 1/3/5/7/10 (`fig:action_dist`), per path kind.
 use super::*;
 use crate::error::Result;
-use evr_generator::actions::Action;
-use evr_generator::shards::PathKind;
+use evr_core::actions::Action;
+use evr_core::shards::PathKind;
 use plotters::coord::Shift;
 use std::path::Path;
 
 /// The steps whose action distribution the paper shows (`actions::REPORTED_STEPS`, as the
 /// step numbers of the predictions tables).
 pub const ACTION_STEPS: [u32; 5] = {
-    let s = evr_generator::actions::REPORTED_STEPS;
+    let s = evr_core::actions::REPORTED_STEPS;
     [
         s[0] as u32,
         s[1] as u32,

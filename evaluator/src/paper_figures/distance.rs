@@ -2,7 +2,7 @@
 use super::*;
 use crate::error::Result;
 use crate::figures::{legend, line_chart};
-use evr_generator::shards::PathKind;
+use evr_core::shards::PathKind;
 use plotters::coord::Shift;
 use std::path::Path;
 

@@ -7,9 +7,9 @@
 use crate::error::{Error, Result};
 use crate::figures::ensure_font;
 use crate::protocol::{Evaluation, RowName};
-use evr_generator::error::write_atomic;
-use evr_generator::profile::Split;
-use evr_generator::shards::PathKind;
+use evr_core::error::write_atomic;
+use evr_core::profile::Split;
+use evr_core::shards::PathKind;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;

@@ -1,8 +1,8 @@
 //! The trajectories the path figures read: actions and floor distances per episode, by path kind.
 use crate::error::Result;
 use arrow_array::{Array, Float32Array, ListArray, RecordBatch, StringArray, UInt8Array};
-use evr_generator::profile::Split;
-use evr_generator::shards::{EpisodeRecord, Manifest, PathKind, ShardReader, TableKind};
+use evr_core::profile::Split;
+use evr_core::shards::{EpisodeRecord, Manifest, PathKind, ShardReader, TableKind};
 use std::path::{Path, PathBuf};
 
 /// The actions and floor distances of one episode.
@@ -55,7 +55,7 @@ pub fn load_trajectories(
         for g in 0..reader.info().row_groups {
             for batch in reader.read_group_columns(g, &PATH_COLUMNS)? {
                 let rows = trajectories(&batch).map_err(|m| {
-                    evr_generator::Error::shard(&path, None, format!("row group {g}: {m}"))
+                    evr_core::Error::shard(&path, None, format!("row group {g}: {m}"))
                 })?;
                 for (k, t) in rows {
                     if let Some((_, ts)) = out.iter_mut().find(|(x, _)| *x == k) {

@@ -3,9 +3,9 @@
 //! footprint centre on the floor, front towards +z, back towards −z).
 use super::Part;
 use super::materials::{self as mats, LEAVES, LINENS, WOODS};
-use crate::categories::{Category, Clutter, Kind};
-use crate::rng::Rng;
 use crate::scene::{Material, Surface};
+use evr_core::categories::{Category, Clutter, Kind};
+use evr_core::rng::Rng;
 
 /// A built shape: family name, size (w, h, d), materials and parts.
 pub struct Shape {

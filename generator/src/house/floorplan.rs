@@ -1,7 +1,7 @@
 //! Room programme, floorplan by recursive subdivision, doorways on a spanning tree.
 use super::{Door, Room, RoomKind, WALL_THICKNESS, materials};
 use crate::geom::Rect;
-use crate::rng::Rng;
+use evr_core::rng::Rng;
 
 /// The rooms, doors and outline of a house before furnishing.
 pub struct Plan {

@@ -1,7 +1,7 @@
 //! Material palettes: colours and surface families per use, randomised per house and object.
 use super::RoomKind;
-use crate::rng::Rng;
 use crate::scene::{Material, Surface};
+use evr_core::rng::Rng;
 
 fn jitter(rng: &mut Rng, c: [f32; 3], amount: f32) -> [f32; 3] {
     let k = 1.0 + rng.range(-amount, amount);

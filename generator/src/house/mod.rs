@@ -12,12 +12,12 @@ mod materials;
 mod mesh;
 mod placement;
 
-use crate::categories::{Category, Kind};
 use crate::error::{Error, Result};
 use crate::geom::Rect;
-use crate::profile::house_index;
-use crate::rng::Rng;
 use crate::scene::Material;
+use evr_core::categories::{Category, Kind};
+use evr_core::profile::house_index;
+use evr_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 pub use mesh::build_scene;
@@ -198,7 +198,7 @@ impl HouseSpec {
         })?;
         let mut reasons = Vec::new();
         for attempt in 0..MAX_ATTEMPTS {
-            let s = crate::rng::derive(seed, &format!("house/{index}"), attempt as u64);
+            let s = evr_core::rng::derive(seed, &format!("house/{index}"), attempt as u64);
             match generate_attempt(id, index, s, attempt).and_then(|h| navigable(&h).map(|()| h)) {
                 Ok(h) => return Ok(h),
                 Err(why) => {
@@ -218,9 +218,11 @@ impl HouseSpec {
 
     /// Parses a house spec from JSON.
     pub fn from_json(text: &str, origin: &std::path::Path) -> Result<HouseSpec> {
-        serde_json::from_str(text).map_err(|e| Error::Json {
-            path: origin.to_path_buf(),
-            message: e.to_string(),
+        serde_json::from_str(text).map_err(|e| {
+            Error::from(evr_core::Error::Json {
+                path: origin.to_path_buf(),
+                message: e.to_string(),
+            })
         })
     }
 

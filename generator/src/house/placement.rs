@@ -5,9 +5,9 @@
 //! together.
 use super::families::{self, TableUse};
 use super::{HouseSpec, Object, RoomKind};
-use crate::categories::{Category, Clutter, Kind};
 use crate::geom::Rect;
-use crate::rng::Rng;
+use evr_core::categories::{Category, Clutter, Kind};
+use evr_core::rng::Rng;
 
 /// Depth of the keep-out zone on each side of a doorway, metres.
 pub const DOOR_KEEP_OUT: f32 = 0.6;

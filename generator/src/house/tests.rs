@@ -1,5 +1,5 @@
 use super::*;
-use crate::profile::house_id;
+use evr_core::profile::house_id;
 use rayon::prelude::*;
 
 const SEED: u64 = 2019;

@@ -1,8 +1,8 @@
 //! The occupancy grid: which agent-centre positions are free, and collision-checked actions.
-use crate::actions::{Action, ActionConfig};
 use crate::geom::Rect;
 use crate::house::HouseSpec;
-use crate::pose::Pose;
+use evr_core::actions::{Action, ActionConfig};
+use evr_core::pose::Pose;
 use std::collections::VecDeque;
 
 /// A grid over the house bounds; a cell is free when its centre is at least the agent radius

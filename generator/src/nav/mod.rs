@@ -57,12 +57,12 @@ pub const PLAN_BUDGET: usize = 400_000;
 /// (either side); None after `tries` failures.
 pub fn sample_pose_near(
     grid: &NavGrid,
-    rng: &mut crate::rng::Rng,
+    rng: &mut evr_core::rng::Rng,
     target: (f32, f32),
     dist_m: (f32, f32),
     yaw_off_deg: (f32, f32),
     tries: usize,
-) -> Option<crate::pose::Pose> {
+) -> Option<evr_core::pose::Pose> {
     for _ in 0..tries {
         let r = rng.range(dist_m.0, dist_m.1);
         let a = rng.range(0.0, std::f32::consts::TAU);
@@ -72,8 +72,8 @@ pub fn sample_pose_near(
         }
         let off = rng.range(-1.0, 1.0);
         let mag = yaw_off_deg.0 + (yaw_off_deg.1 - yaw_off_deg.0) * off.abs();
-        let facing = crate::pose::Pose::new(x, z, 0.0).yaw_towards(target.0, target.1);
-        return Some(crate::pose::Pose::new(x, z, facing + mag.copysign(off)));
+        let facing = evr_core::pose::Pose::new(x, z, 0.0).yaw_towards(target.0, target.1);
+        return Some(evr_core::pose::Pose::new(x, z, facing + mag.copysign(off)));
     }
     None
 }

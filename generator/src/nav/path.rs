@@ -1,9 +1,9 @@
 //! Shortest paths to the goal set (A* over the pose lattice of the six actions) and random paths.
 use super::NavGrid;
-use crate::actions::{Action, ActionConfig};
 use crate::geom::Rect;
-use crate::pose::{Pose, angle_diff_deg};
-use crate::rng::Rng;
+use evr_core::actions::{Action, ActionConfig};
+use evr_core::pose::{Pose, angle_diff_deg};
+use evr_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
@@ -218,7 +218,7 @@ fn successors<'a>(
             return None;
         }
         let nk = k + a.turn_steps();
-        q.yaw_deg = crate::pose::normalize_deg(start_yaw + nk as f32 * cfg.turn_deg);
+        q.yaw_deg = evr_core::pose::normalize_deg(start_yaw + nk as f32 * cfg.turn_deg);
         Some((a, q, nk))
     })
 }

@@ -2,11 +2,11 @@
 //! amodal mask on the canvas) over a list of poses, on 1..N worker threads each owning a
 //! [`Renderer`]. The CLI prints the [`BenchReport`] as one JSON line.
 use super::{Renderer, RendererOptions};
-use crate::camera::CameraConfig;
 use crate::error::{Error, Result};
-use crate::pose::Pose;
-use crate::rng::Rng;
 use crate::scene::{ID_CEILING, ID_FLOOR, ID_WALL, Material, Scene, Surface, object_id};
+use evr_core::camera::CameraConfig;
+use evr_core::pose::Pose;
+use evr_core::rng::Rng;
 use glam::Vec3;
 use serde::Serialize;
 use std::sync::Barrier;

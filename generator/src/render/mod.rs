@@ -9,7 +9,7 @@
 //! Layout: `pipelines.rs` (shader interface and pipelines), `readback.rs` (buffer layout and
 //! unpacking), `sheet.rs` (PNGs), `bench.rs`.
 //!
-//! Conventions (see [`crate::camera`]): ids use [`crate::scene::ID_NONE`] (0) where nothing was
+//! Conventions (see [`evr_core::camera`]): ids use [`crate::scene::ID_NONE`] (0) where nothing was
 //! hit; depth is metres along the view axis and **0.0 where nothing was hit**; the amodal mask
 //! lives on the canvas (image + `border` on every side), boxes are in image pixel coordinates.
 pub mod bench;
@@ -19,16 +19,16 @@ pub mod sheet;
 #[cfg(test)]
 mod tests;
 
-use crate::bbox::PixelBox;
-use crate::mask::BoxAcc;
-pub use crate::mask::Mask;
+use evr_core::bbox::PixelBox;
+use evr_core::mask::BoxAcc;
+pub use evr_core::mask::Mask;
 use pipelines::{FrameUniform, GpuMaterial, Pipelines, SURFACES};
 use readback::Slot;
 
-use crate::camera::CameraConfig;
 use crate::error::{Error, Result};
-use crate::pose::Pose;
 use crate::scene::Scene;
+use evr_core::camera::CameraConfig;
+use evr_core::pose::Pose;
 use glam::Mat4;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -4,8 +4,8 @@
 //! converted in one pass of plain slice loops the compiler vectorises, into buffers reused
 //! from the previous frame.
 use super::{Frame, Mask, TargetMasks};
-use crate::mask::BoxAcc;
 use crate::scene::ID_NONE;
+use evr_core::mask::BoxAcc;
 
 /// Readback rows must start on 256-byte boundaries.
 const ROW_ALIGN: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -26,7 +26,7 @@ pub(super) struct Slot {
 
 impl Slot {
     /// The slot of a camera's image and canvas.
-    pub fn of(cam: &crate::camera::CameraConfig) -> Slot {
+    pub fn of(cam: &evr_core::camera::CameraConfig) -> Slot {
         Slot {
             w: cam.width,
             h: cam.height,
@@ -194,7 +194,7 @@ pub(super) fn read_mask_into(m: &mut Mask, data: &[u8], w: u32, h: u32) -> BoxAc
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bbox::PixelBox;
+    use evr_core::bbox::PixelBox;
 
     #[test]
     fn rgba_rows_and_words_convert() {

@@ -1,8 +1,9 @@
 //! Looking at renders: an episode contact sheet (frames in a row, masks as overlays, boxes as
 //! outlines, the amodal canvas with its border) and PNG writers for RGB, id maps, depth, masks.
 use super::{Frame, Mask};
-use crate::bbox::PixelBox;
-use crate::error::{Error, Result, write_atomic};
+use crate::error::{Error, Result};
+use evr_core::bbox::PixelBox;
+use evr_core::error::write_atomic;
 use image::{ImageBuffer, Luma, Rgb, RgbImage};
 use std::path::{Path, PathBuf};
 
@@ -59,7 +60,7 @@ fn blend(p: &mut Rgb<u8>, c: [u8; 3], a: f32) {
 
 /// The contact sheet of a stored episode record (frames decoded, masks from their RLE).
 pub fn episode_sheet(
-    rec: &crate::shards::schema::EpisodeRecord,
+    rec: &evr_core::shards::schema::EpisodeRecord,
     border: u32,
     downscale: u32,
 ) -> Result<RgbImage> {
@@ -71,7 +72,7 @@ pub fn episode_sheet(
                 format!("{}: frame {i} lacks masks", rec.episode_id),
             )
         };
-        let (w, h, rgb) = crate::shards::codec::decode_rgb(&f.bytes)?;
+        let (w, h, rgb) = evr_core::shards::codec::decode_rgb(&f.bytes)?;
         let vis = Mask::from_rle(rec.visible_mask.get(i).ok_or_else(missing)?)?;
         let amo = Mask::from_rle(rec.amodal_mask.get(i).ok_or_else(missing)?)?;
         decoded.push((w, h, rgb, vis, amo));
@@ -119,10 +120,10 @@ fn outline(img: &mut RgbImage, b: [i64; 4], c: [u8; 3]) {
 pub fn draw_cell(cell: &SheetCell<'_>) -> Result<RgbImage> {
     let (w, h, b) = (cell.width, cell.height, cell.border);
     if cell.rgb.len() != w as usize * h as usize * 3 {
-        return Err(Error::Image {
+        return Err(Error::from(evr_core::Error::Image {
             what: "contact sheet".into(),
             message: format!("rgb has {} bytes, expected {w}×{h}×3", cell.rgb.len()),
-        });
+        }));
     }
     let (cw, ch) = (w + 2 * b, h + 2 * b);
     let mut img = RgbImage::from_pixel(cw, ch, Rgb(BORDER_GREY));
@@ -204,25 +205,27 @@ where
 {
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
-        .map_err(|e| Error::Image {
-            what: what.into(),
-            message: e.to_string(),
+        .map_err(|e| {
+            Error::from(evr_core::Error::Image {
+                what: what.into(),
+                message: e.to_string(),
+            })
         })?;
     Ok(out.into_inner())
 }
 
 fn size_err(what: &str, got: usize, w: u32, h: u32, per: usize) -> Error {
-    Error::Image {
+    Error::from(evr_core::Error::Image {
         what: what.into(),
         message: format!("{got} values for {w}×{h}×{per}"),
-    }
+    })
 }
 
 /// Writes an RGB8 image as PNG (atomically).
 pub fn save_rgb_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
     let img = RgbImage::from_raw(w, h, rgb.to_vec())
         .ok_or_else(|| size_err("rgb png", rgb.len(), w, h, 3))?;
-    write_atomic(path, &png_bytes(&img, "rgb png")?)
+    Ok(write_atomic(path, &png_bytes(&img, "rgb png")?)?)
 }
 
 /// Colour of an instance id in false-colour id maps (black for none, stable per id).
@@ -230,7 +233,7 @@ pub fn id_colour(id: u32) -> [u8; 3] {
     if id == crate::scene::ID_NONE {
         return [0, 0, 0];
     }
-    let h = crate::rng::splitmix64(id as u64);
+    let h = evr_core::rng::splitmix64(id as u64);
     [
         64 + (h & 0xbf) as u8,
         64 + ((h >> 8) & 0xbf) as u8,
@@ -255,7 +258,7 @@ pub fn save_depth_png(path: &Path, w: u32, h: u32, depth: &[f32]) -> Result<()> 
         .collect();
     let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_raw(w, h, mm)
         .ok_or_else(|| size_err("depth png", depth.len(), w, h, 1))?;
-    write_atomic(path, &png_bytes(&img, "depth png")?)
+    Ok(write_atomic(path, &png_bytes(&img, "depth png")?)?)
 }
 
 /// Writes a mask as a black/white PNG.
@@ -267,7 +270,7 @@ pub fn save_mask_png(path: &Path, m: &Mask) -> Result<()> {
         .collect();
     let img: ImageBuffer<Luma<u8>, Vec<u8>> = ImageBuffer::from_raw(m.width, m.height, px)
         .ok_or_else(|| size_err("mask png", m.data.len(), m.width, m.height, 1))?;
-    write_atomic(path, &png_bytes(&img, "mask png")?)
+    Ok(write_atomic(path, &png_bytes(&img, "mask png")?)?)
 }
 
 /// Writes `<stem>_rgb.png`, `<stem>_ids.png`, `<stem>_depth_mm.png` and, with a target,

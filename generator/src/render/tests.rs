@@ -350,7 +350,7 @@ fn background_agrees_between_ids_and_depth_and_rgb_is_deterministic() {
             assert_eq!(*d, 0.0);
             assert_eq!(c, [0, 0, 0], "background is black");
         } else {
-            assert!(*d >= crate::camera::NEAR_M && d.is_finite(), "depth {d}");
+            assert!(*d >= evr_core::camera::NEAR_M && d.is_finite(), "depth {d}");
         }
     }
     assert!(

@@ -1,8 +1,9 @@
 //! glTF 2.0 binary (.glb) export: one node and mesh per object named `<kind>-<id>`, vertex
 //! colours from the materials' base colours, so a house opens in Blender, trimesh or pyrender.
-use crate::error::{Error, Result, write_atomic};
+use crate::error::{Error, Result};
 use crate::house::{HouseSpec, build_scene};
 use crate::scene::{ID_CEILING, ID_FLOOR, ID_WALL};
+use evr_core::error::write_atomic;
 use serde_json::json;
 use std::path::Path;
 
@@ -89,7 +90,7 @@ pub fn glb_bytes(house: &HouseSpec) -> Vec<u8> {
         bin.push(0);
     }
     let doc = json!({
-        "asset": {"version": "2.0", "generator": format!("evr-generator {}", crate::GENERATOR_VERSION)},
+        "asset": {"version": "2.0", "generator": format!("evr-generator {}", evr_core::GENERATOR_VERSION)},
         "scene": 0,
         "scenes": [{"name": house.id, "nodes": (0..nodes.len()).collect::<Vec<_>>()}],
         "nodes": nodes,
@@ -123,7 +124,7 @@ pub fn write_glb(house: &HouseSpec, path: &Path) -> Result<()> {
     if bytes.len() > u32::MAX as usize {
         return Err(Error::invalid("glb", "house too large for one glb"));
     }
-    write_atomic(path, &bytes)
+    Ok(write_atomic(path, &bytes)?)
 }
 
 #[cfg(test)]
@@ -148,7 +149,10 @@ mod tests {
             .map(|n| n["name"].as_str().unwrap())
             .collect();
         assert_eq!(names.len(), h.objects.len() + 3);
-        let bed = h.targets(crate::categories::Category::Bed).next().unwrap();
+        let bed = h
+            .targets(evr_core::categories::Category::Bed)
+            .next()
+            .unwrap();
         assert!(names.contains(&format!("bed-{}", bed.id()).as_str()));
         let bin_len = doc["buffers"][0]["byteLength"].as_u64().unwrap() as usize;
         assert_eq!(20 + jl + 8 + bin_len, b.len());

@@ -1,10 +1,10 @@
 //! Top-down map PNG: rooms tinted by type, walls, doorways, furniture coloured by category,
 //! the agent's free space (light) vs. floor it cannot stand on (shaded), and optional paths.
-use crate::categories::{Category, Kind};
 use crate::geom::Rect;
 use crate::house::{HouseSpec, RoomKind};
 use crate::nav::NavGrid;
-use crate::pose::Pose;
+use evr_core::categories::{Category, Kind};
+use evr_core::pose::Pose;
 use image::{Rgb, RgbImage};
 
 /// Fixed colour per target category (also used by contact sheets and figures).

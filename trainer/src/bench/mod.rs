@@ -8,8 +8,8 @@ use crate::model::config::ModelConfig;
 use crate::train::parse_device;
 use crate::train::sgd::Sgd;
 use crate::{Error, Result};
-use evr_generator::profile::Split;
-use evr_generator::shards::codec::decode_rgb_into;
+use evr_core::profile::Split;
+use evr_core::shards::codec::decode_rgb_into;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -287,7 +287,7 @@ pub fn env_bench(o: &EnvBenchOptions) -> Result<EnvBench> {
     use crate::policy::env::{EnvOptions, VecEnv};
     use crate::policy::net::PolicyNet;
     use crate::policy::{Chooser, play};
-    use evr_generator::rng::Rng;
+    use evr_core::rng::Rng;
     let device = parse_device(&o.device)?;
     if o.threads > 0 {
         tch::set_num_threads(o.threads as i32);
@@ -310,7 +310,7 @@ pub fn env_bench(o: &EnvBenchOptions) -> Result<EnvBench> {
     TemporalMaskRcnn::new(&vs, &cfg)?;
     let pvs = nn::VarStore::new(device);
     let net = PolicyNet::new(&pvs, &pcfg)?;
-    let canvas = evr_generator::canvas::Canvas::of(&manifest.profile.camera);
+    let canvas = evr_core::canvas::Canvas::of(&manifest.profile.camera);
     let mut env = VecEnv::new(
         EnvOptions {
             profile: manifest.profile,

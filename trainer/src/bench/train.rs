@@ -14,7 +14,7 @@ use crate::train::parse_device;
 use crate::train::sgd::Sgd;
 use crate::train::step::accumulate;
 use crate::{Error, Result};
-use evr_generator::profile::Split;
+use evr_core::profile::Split;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Instant;

@@ -4,10 +4,10 @@
 //! touch its frames.
 use super::{Paths, View};
 use crate::{Error, Result};
-use evr_generator::canvas::Canvas;
-use evr_generator::categories::Category;
-use evr_generator::profile::Split;
-use evr_generator::shards::{
+use evr_core::canvas::Canvas;
+use evr_core::categories::Category;
+use evr_core::profile::Split;
+use evr_core::shards::{
     Difficulty, EpisodeRecord, InstanceRecord, Manifest, PathKind, ShardReader, TableKind,
 };
 use rayon::prelude::*;

@@ -3,8 +3,8 @@
 //! converting and copying them was most of the loader's work after decoding.
 use crate::model::heads::{self, crop_mask_targets_roi};
 use crate::{Error, Result};
-use evr_generator::canvas::Canvas;
-use evr_generator::mask::Mask;
+use evr_core::canvas::Canvas;
+use evr_core::mask::Mask;
 use tch::{IndexOp, Kind, Tensor};
 
 /// Pixels of margin around a box's samples that are filled: bilinear taps reach one pixel past

@@ -11,7 +11,7 @@ pub use index::read_instances;
 pub use index::{EpisodeIndex, EpisodeRef, InstanceInfo};
 pub use loader::{Batch, Batches, Loader, LoaderConfig, SampleMeta, frames_to_input};
 
-use evr_generator::shards::PathKind;
+use evr_core::shards::PathKind;
 
 /// Which episodes, and which frames of them, a model reads (the paper's path kinds).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -4,7 +4,7 @@ use super::backbone::{CONV_INIT, Stage};
 use super::config::ModelConfig;
 use super::roi::RoiAlign;
 use crate::{Error, Result};
-use evr_generator::canvas::Canvas;
+use evr_core::canvas::Canvas;
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 

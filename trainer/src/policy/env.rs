@@ -15,16 +15,16 @@ use crate::model::config::{InputConfig, ModelConfig};
 use crate::model::{State, TemporalMaskRcnn};
 use crate::train::validate::{RowPrediction, rows_on_canvas};
 use crate::{Error, Result};
-use evr_generator::actions::Action;
-use evr_generator::bbox::PixelBox;
-use evr_generator::canvas::Canvas;
+use evr_core::actions::Action;
+use evr_core::bbox::PixelBox;
+use evr_core::canvas::Canvas;
+use evr_core::mask::Mask;
+use evr_core::pose::Pose;
+use evr_core::profile::Profile;
+use evr_core::shards::{EpisodeRecord, InstanceRecord, PathKind};
 use evr_generator::episode::{EpisodeSpec, render_episode};
 use evr_generator::house::build_scene;
-use evr_generator::mask::Mask;
-use evr_generator::pose::Pose;
-use evr_generator::profile::Profile;
 use evr_generator::render::{GpuScene, Renderer, RendererOptions};
-use evr_generator::shards::{EpisodeRecord, InstanceRecord, PathKind};
 use evr_generator::world::World;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -139,7 +139,7 @@ impl Worker {
     fn render(
         &mut self,
         world: &World,
-        cam: &evr_generator::camera::CameraConfig,
+        cam: &evr_core::camera::CameraConfig,
         pose: Pose,
         target: Option<u32>,
     ) -> Result<evr_generator::render::Frame> {
@@ -257,7 +257,7 @@ pub type Lookahead<'a> = &'a mut dyn FnMut(&Tensor) -> Result<()>;
 struct StepContext {
     /// A reset (spawn frames, target masks rendered) rather than a step.
     reset: bool,
-    camera: evr_generator::camera::CameraConfig,
+    camera: evr_core::camera::CameraConfig,
     canvas: Canvas,
     policy_input: InputConfig,
     device: Device,

@@ -10,9 +10,9 @@ pub mod rollout;
 
 use crate::Result;
 use env::{Score, VecEnv};
-use evr_generator::actions::Action;
-use evr_generator::rng::Rng;
-use evr_generator::shards::InstanceRecord;
+use evr_core::actions::Action;
+use evr_core::rng::Rng;
+use evr_core::shards::InstanceRecord;
 use net::PolicyNet;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};

@@ -4,7 +4,7 @@
 use super::config::PolicyConfig;
 use crate::model::pool::{max_pool2d, relu_pooled};
 use crate::{Error, Result};
-use evr_generator::actions::Action;
+use evr_core::actions::Action;
 use tch::nn::{Module, ModuleT, RNN};
 use tch::{Kind, Tensor, nn};
 

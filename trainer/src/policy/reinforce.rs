@@ -17,11 +17,11 @@ use crate::train::checkpoint::{self, OptimizerState, Position};
 use crate::train::rmsprop::RmsProp;
 use crate::train::{Finished, parse_device, write_json, write_report};
 use crate::{Error, Result};
-use evr_generator::actions::Action;
-use evr_generator::profile::Split;
+use evr_core::actions::Action;
+use evr_core::profile::Split;
+use evr_core::rng::Rng;
+use evr_core::shards::InstanceRecord;
 use evr_generator::render::{Backend, RendererOptions};
-use evr_generator::rng::Rng;
-use evr_generator::shards::InstanceRecord;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::io::Write;
@@ -29,7 +29,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
-pub use evr_generator::actions::REPORTED_STEPS;
+pub use evr_core::actions::REPORTED_STEPS;
 
 /// Everything a stage-2 run is started with; stored as `run.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -257,7 +257,7 @@ pub fn build_env(
     renderer: RendererOptions,
     device: Device,
 ) -> Result<VecEnv> {
-    let profile = evr_generator::shards::Manifest::load_dir(data)?.profile;
+    let profile = evr_core::shards::Manifest::load_dir(data)?.profile;
     let (vs, model, _) = load_model(perception, device)?;
     VecEnv::new(
         EnvOptions {

@@ -11,13 +11,13 @@ use super::{Chooser, play};
 use crate::data::read_instances;
 use crate::train::parse_device;
 use crate::{Error, Result};
-use evr_generator::profile::Split;
-use evr_generator::render::RendererOptions;
-use evr_generator::shards::manifest::sha256_file;
-use evr_generator::shards::{
+use evr_core::profile::Split;
+use evr_core::shards::manifest::sha256_file;
+use evr_core::shards::{
     EpisodeRecord, FileEntry, Manifest, RolloutInfo, ShardWriter, TableKind, WriterOptions,
     read_file_info,
 };
+use evr_generator::render::RendererOptions;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -104,7 +104,7 @@ pub fn rollout(o: &RolloutOptions) -> Result<RolloutReport> {
     // The split's instance table: the source's files byte for byte, or with `instances` the
     // first N rows (verify wants exactly one active episode per listed instance).
     if o.instances.is_some() {
-        let mut w = ShardWriter::<evr_generator::shards::InstanceRecord>::new(
+        let mut w = ShardWriter::<evr_core::shards::InstanceRecord>::new(
             &o.out,
             o.split,
             WriterOptions::from_config(&source.profile.shards),
@@ -178,7 +178,7 @@ pub fn rollout(o: &RolloutOptions) -> Result<RolloutReport> {
     m.rollout = Some(RolloutInfo {
         policy: ckpt.display().to_string(),
         policy_sha256: policy_sha256.clone(),
-        source_manifest_sha256: sha256_file(&o.data.join(evr_generator::shards::MANIFEST_FILE))?,
+        source_manifest_sha256: sha256_file(&o.data.join(evr_core::shards::MANIFEST_FILE))?,
         actions: "greedy".into(),
     });
     m.save_dir(&o.out)?;

@@ -6,9 +6,9 @@ use crate::Result;
 use crate::data::{Batch, Loader};
 use crate::model::config::InputConfig;
 use crate::model::{CLASSES, Prediction, TemporalMaskRcnn};
-use evr_generator::bbox::PixelBox;
-use evr_generator::canvas::Canvas;
-use evr_generator::mask::Mask;
+use evr_core::bbox::PixelBox;
+use evr_core::canvas::Canvas;
+use evr_core::mask::Mask;
 use serde::Serialize;
 use tch::{Device, Kind, Tensor};
 

@@ -1,8 +1,8 @@
 //! Writes a small synthetic dataset with the shard writer, verifies it in Rust, then reads it
 //! back with `tests/python/read_shards.py` (pyarrow, Pillow, pycocotools) and asserts success.
-use evr_generator::profile::Profile;
-use evr_generator::shards::synth::write_synthetic_dataset;
-use evr_generator::shards::verify::verify_dataset;
+use evr_core::profile::Profile;
+use evr_core::shards::synth::write_synthetic_dataset;
+use evr_core::shards::verify::verify_dataset;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -42,7 +42,7 @@ fn python_reads_the_shards() {
     assert!(
         m.files
             .iter()
-            .any(|f| f.table == evr_generator::shards::TableKind::Episodes && f.rows > 0)
+            .any(|f| f.table == evr_core::shards::TableKind::Episodes && f.rows > 0)
     );
     verify_dataset(dir).unwrap();
     let script = workspace().join("tests/python/read_shards.py");
@@ -63,19 +63,19 @@ fn python_reads_the_shards() {
 /// dataset's masks agree with pycocotools and numpy.
 #[test]
 fn ious_match_pycocotools() {
-    use evr_generator::mask::Mask;
-    use evr_generator::shards::read::read_file;
-    use evr_generator::shards::schema::EpisodeRecord;
+    use evr_core::mask::Mask;
+    use evr_core::shards::read::read_file;
+    use evr_core::shards::schema::EpisodeRecord;
     let py = python();
     let profile = Profile::resolve("fixture", &workspace().join("manifests")).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let m = write_synthetic_dataset(&profile, tmp.path(), 3).unwrap();
-    let canvas = evr_generator::canvas::Canvas::of(&profile.camera);
+    let canvas = evr_core::canvas::Canvas::of(&profile.camera);
     let mut cases = Vec::new();
     for f in m
         .files
         .iter()
-        .filter(|f| f.table == evr_generator::shards::TableKind::Episodes)
+        .filter(|f| f.table == evr_core::shards::TableKind::Episodes)
     {
         let eps: Vec<EpisodeRecord> = read_file(&tmp.path().join(&f.name)).unwrap();
         for e in &eps {

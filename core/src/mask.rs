@@ -239,7 +239,7 @@ pub(crate) fn count_set(bytes: &[u8]) -> u64 {
 
 /// Running area and box of a mask fed row by row.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct BoxAcc {
+pub struct BoxAcc {
     /// Set pixels so far.
     pub area: u64,
     x0: usize,

@@ -1,0 +1,31 @@
+//! The EVR benchmark's shared types and its storage layer, used by every other crate: the
+//! generator writes with them, the trainer and the evaluator read with them. It has no renderer
+//! and no world, so reading a dataset never compiles wgpu.
+//!
+//! - [`categories`], [`actions`], [`pose`], [`camera`]: the shared definitions, defined once here.
+//! - [`bbox`], [`mask`], [`canvas`]: the one pixel box, binary mask (IoUs, COCO RLE) and the
+//!   image ↔ amodal-canvas geometry, used by the renderer, the shards, the metrics and the reward.
+//! - [`profile`]: the validated profile (seed, splits, image sizes, quotas, …).
+//! - [`rng`]: the seeded random streams every random choice flows from.
+//! - [`shards`]: the dataset's storage layer (Parquet shards, COCO RLE masks, manifest, reader,
+//!   verifier).
+//! - [`progress`]: the progress-report trait long library calls take.
+
+pub mod actions;
+pub mod bbox;
+pub mod camera;
+pub mod canvas;
+pub mod categories;
+pub mod error;
+pub mod mask;
+pub mod pose;
+pub mod profile;
+pub mod progress;
+pub mod rng;
+pub mod shards;
+
+pub use error::{Error, Result};
+
+/// Version of the generator (the workspace's version), recorded in every dataset manifest and
+/// Parquet footer.
+pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
