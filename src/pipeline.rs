@@ -15,6 +15,7 @@
 //! the perception's training noise).
 use anyhow::{Context, Result};
 use evr_core::profile::Split;
+use evr_core::run::RunDir;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{MANIFEST_FILE, Manifest};
 use evr_evaluator::protocol::{RowName, RowPaths, TrainRun};
@@ -25,7 +26,7 @@ use evr_trainer::model::config::{ModelConfig, WarmStart};
 use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
 use evr_trainer::policy::rollout::{RolloutOptions, rollout};
 use evr_trainer::predict::{PredictOptions, predict, stem};
-use evr_trainer::train::{self, REPORT_FILE, Stage, TrainOptions};
+use evr_trainer::train::{self, Stage, TrainOptions};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -284,10 +285,11 @@ impl Run<'_> {
     fn policy(&self) -> Result<String> {
         let o = self.o;
         let policy_dir = o.run("policy");
-        if policy_dir.join(REPORT_FILE).is_file() {
+        let run = RunDir::at(&policy_dir);
+        if run.is_finished() {
             return Ok("kept".into());
         }
-        if policy_dir.join("run.json").is_file() {
+        if run.is_started() {
             reinforce::resume(&policy_dir, false)?;
             return Ok("resumed".into());
         }
@@ -319,7 +321,7 @@ impl Run<'_> {
     fn rollouts(&self) -> Result<String> {
         let o = self.o;
         let policy_dir = o.run("policy");
-        let policy_sha = sha256_file(&evr_trainer::train::checkpoint_path(&policy_dir))?;
+        let policy_sha = sha256_file(&RunDir::checkpoint_named(&policy_dir))?;
         let mut made = Vec::new();
         for split in [Split::Val, Split::Test, Split::Train] {
             let dir = o.rollout_dir(split);
@@ -408,10 +410,11 @@ impl Run<'_> {
 
 /// Trains a perception run, resumes an unfinished one, or keeps a finished one.
 fn train_step(opts: &TrainOptions) -> Result<&'static str> {
-    if opts.out.join(REPORT_FILE).is_file() {
+    let run = RunDir::at(&opts.out);
+    if run.is_finished() {
         return Ok("kept");
     }
-    if opts.out.join("run.json").is_file() {
+    if run.is_started() {
         train::resume(&opts.out, false)?;
         return Ok("resumed");
     }

@@ -250,7 +250,7 @@ fn stage_two_updates_change_the_policy_and_resume_exactly_after_sigkill() {
     let rewards = |dir: &Path| -> Vec<f64> {
         metric_lines(dir)
             .iter()
-            .filter(|v| v["kind"] == "train")
+            .filter(|v| v["kind"] == "policy_train")
             .map(|v| v["reward"].as_f64().unwrap())
             .collect()
     };

@@ -42,6 +42,9 @@ pub enum Error {
         row: Option<usize>,
         message: String,
     },
+    /// A training run's directory cannot be used (e.g. it already holds a run).
+    #[error("{}: {message}", path.display())]
+    Run { path: PathBuf, message: String },
     /// A command-line style argument was malformed.
     #[error("invalid {what}: {message}")]
     Invalid { what: String, message: String },

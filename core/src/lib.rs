@@ -6,9 +6,13 @@
 //! - [`bbox`], [`mask`], [`canvas`]: the one pixel box, binary mask (IoUs, COCO RLE) and the
 //!   image ↔ amodal-canvas geometry, used by the renderer, the shards, the metrics and the reward.
 //! - [`profile`]: the validated profile (seed, splits, image sizes, quotas, …).
+//! - [`score`]: the per-prediction metrics (spec §8), used by the evaluator, the trainer's
+//!   validation and the policy's reward.
 //! - [`rng`]: the seeded random streams every random choice flows from.
 //! - [`shards`]: the dataset's storage layer (Parquet shards, COCO RLE masks, manifest, reader,
 //!   verifier).
+//! - [`run`]: a training run's directory and its metrics log (written by the trainer, read by
+//!   `evr reproduce` and the evaluator's curves).
 //! - [`progress`]: the progress-report trait long library calls take.
 
 pub mod actions;
@@ -22,6 +26,8 @@ pub mod pose;
 pub mod profile;
 pub mod progress;
 pub mod rng;
+pub mod run;
+pub mod score;
 pub mod shards;
 
 pub use error::{Error, Result};

@@ -3,6 +3,7 @@
 //! `paper_figures` the result figures with it. Text uses DejaVu Sans from the system (Debian's
 //! `fonts-dejavu-core`, installed by `scripts/setup.sh`), or the TTF named by `$EVR_FONT`.
 use crate::error::{Error, Result};
+use evr_core::run::{MetricsLine, read_metrics};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -115,41 +116,26 @@ pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(
         .map_err(|e| fig_err(out)(e.to_string()))
 }
 
-/// The JSON objects of a `metrics.jsonl`, one per line; errors name the file and line.
-fn read_jsonl(path: &Path) -> Result<Vec<serde_json::Value>> {
-    let err = |message: String| Error::Figure {
-        path: path.to_path_buf(),
-        message,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-    text.lines()
-        .enumerate()
-        .map(|(n, l)| serde_json::from_str(l).map_err(|e| err(format!("line {}: {e}", n + 1))))
-        .collect()
-}
-
 /// Training curves of a run from its `metrics.jsonl`: the training loss per step (left) and
 /// the validation metrics per epoch with the copy baselines dashed (right). Written atomically.
 pub fn training_curves(metrics: &Path, out: &Path) -> Result<()> {
     ensure_font(out)?;
     let err = fig_err(out);
-    let lines = read_jsonl(metrics)?;
     let mut loss: Vec<(f64, f64)> = Vec::new();
     let mut val: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
-    for v in &lines {
-        let num = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-        match v["kind"].as_str() {
-            Some("train") => loss.push((num("step"), num("loss"))),
-            Some("val") => val.push((
-                num("epoch"),
-                [num("class_acc"), num("box_iou"), num("mask_iou")],
+    for line in read_metrics(metrics)? {
+        match line {
+            MetricsLine::Train(l) => loss.push((l.step as f64, l.loss)),
+            MetricsLine::Val(v) => val.push((
+                v.epoch as f64,
+                [v.class_acc, v.box_iou, v.mask_iou],
                 [
-                    num("baseline_class_acc"),
-                    num("baseline_box_iou"),
-                    num("baseline_mask_iou"),
+                    v.baseline_class_acc,
+                    v.baseline_box_iou,
+                    v.baseline_mask_iou,
                 ],
             )),
-            _ => {}
+            MetricsLine::PolicyTrain(_) | MetricsLine::PolicyVal(_) => {}
         }
     }
     let tmp = out.with_extension("tmp.png");
@@ -219,30 +205,24 @@ pub fn training_curves(metrics: &Path, out: &Path) -> Result<()> {
 pub fn policy_curves(metrics: &Path, out: &Path) -> Result<()> {
     ensure_font(out)?;
     let err = fig_err(out);
-    let lines = read_jsonl(metrics)?;
     let mut train: Vec<(f64, f64, Vec<f64>)> = Vec::new();
     let mut val: Vec<(f64, f64)> = Vec::new();
     let mut refs = (f64::NAN, f64::NAN);
-    for v in &lines {
-        let num = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-        match v["kind"].as_str() {
-            Some("train") => {
-                let counts: Vec<f64> = v["actions"]
-                    .as_array()
-                    .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(0.0)).collect())
-                    .unwrap_or_default();
-                let total: f64 = counts.iter().sum::<f64>().max(1.0);
+    for line in read_metrics(metrics)? {
+        match line {
+            MetricsLine::PolicyTrain(u) => {
+                let total = (u.actions.iter().sum::<u64>() as f64).max(1.0);
                 train.push((
-                    num("step"),
-                    num("reward"),
-                    counts.iter().map(|c| c / total).collect(),
+                    u.step as f64,
+                    u.reward,
+                    u.actions.iter().map(|&c| c as f64 / total).collect(),
                 ));
             }
-            Some("val") => {
-                val.push((num("step"), num("reward")));
-                refs = (num("random_reward"), num("shortest_reward"));
+            MetricsLine::PolicyVal(v) => {
+                val.push((v.step as f64, v.reward));
+                refs = (v.random_reward, v.shortest_reward);
             }
-            _ => {}
+            MetricsLine::Train(_) | MetricsLine::Val(_) => {}
         }
     }
     let tmp = out.with_extension("tmp.png");
@@ -321,16 +301,33 @@ mod tests {
         let m = dir.join("metrics.jsonl");
         let mut lines = String::new();
         for s in 1..=20 {
-            lines += &format!(
-                "{{\"kind\":\"train\",\"step\":{s},\"loss\":{}}}\n",
-                3.0 / s as f64
-            );
+            let l = MetricsLine::Train(evr_core::run::PerceptionStep {
+                step: s,
+                epoch: (s - 1) / 10,
+                lr: 0.01,
+                loss: 3.0 / s as f64,
+                loss_class: 1.0,
+                loss_box: 1.0,
+                loss_mask: 1.0,
+                train_acc: 0.5,
+                step_seconds: 0.1,
+            });
+            lines += &(serde_json::to_string(&l).unwrap() + "\n");
         }
         for e in 1..=2 {
-            lines += &format!(
-                "{{\"kind\":\"val\",\"epoch\":{e},\"class_acc\":0.{e},\"box_iou\":0.5,\"mask_iou\":0.4,\
-                 \"baseline_class_acc\":0.2,\"baseline_box_iou\":0.3,\"baseline_mask_iou\":0.3}}\n"
-            );
+            let l = MetricsLine::Val(evr_core::run::PerceptionVal {
+                epoch: e,
+                step: 10 * e,
+                class_acc: 0.1 * e as f64,
+                box_iou: 0.5,
+                mask_iou: 0.4,
+                score: 0.5,
+                best: true,
+                baseline_class_acc: 0.2,
+                baseline_box_iou: 0.3,
+                baseline_mask_iou: 0.3,
+            });
+            lines += &(serde_json::to_string(&l).unwrap() + "\n");
         }
         std::fs::write(&m, lines).unwrap();
         let p = dir.join("curves.png");

@@ -2,6 +2,7 @@
 //! (the policy, REINFORCE against the live renderer). Ends with one JSON line on stdout: run
 //! dir, best epoch or update, val metrics or rewards with their references, seconds.
 use anyhow::{Context, Result, bail};
+use evr_core::run::RunDir;
 use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
 use evr_trainer::train::{self, Stage, TrainOptions};
 use std::io::IsTerminal;
@@ -151,15 +152,15 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
 }
 
 fn finish(report: train::TrainReport) -> Result<()> {
-    let curves = report.run_dir.join("curves.png");
-    evr_evaluator::figures::training_curves(&report.run_dir.join("metrics.jsonl"), &curves)?;
+    let run = RunDir::at(&report.run_dir);
+    evr_evaluator::figures::training_curves(&run.metrics_file(), &run.curves_file())?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }
 
 fn finish_policy(report: reinforce::PolicyTrainReport) -> Result<()> {
-    let curves = report.run_dir.join("curves.png");
-    evr_evaluator::figures::policy_curves(&report.run_dir.join("metrics.jsonl"), &curves)?;
+    let run = RunDir::at(&report.run_dir);
+    evr_evaluator::figures::policy_curves(&run.metrics_file(), &run.curves_file())?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }

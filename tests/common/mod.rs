@@ -90,7 +90,13 @@ pub fn kill_after_train_lines(mut child: Child, metrics: &Path, n: usize) {
     let t0 = Instant::now();
     loop {
         let lines = std::fs::read_to_string(metrics)
-            .map(|t| t.lines().filter(|l| l.contains("\"train\"")).count())
+            .map(|t| {
+                t.lines()
+                    .filter(|l| {
+                        l.contains("\"kind\":\"train\"") || l.contains("\"kind\":\"policy_train\"")
+                    })
+                    .count()
+            })
             .unwrap_or(0);
         if lines >= n || t0.elapsed() > Duration::from_secs(120) {
             break;

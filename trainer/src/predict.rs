@@ -1,12 +1,12 @@
 //! `evr predict`: a trained perception model over every episode of a split, one row per
 //! (episode, step) in the `predictions` table (`docs/dataset-format.md`), plus a JSON file of
 //! the same stem naming the model (checkpoint sha256), the data and the view.
+use crate::Result;
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
 use crate::train::validate::{MetricSums, ValMetrics, rows_on_canvas};
-use crate::train::{checkpoint, checkpoint_path, parse_device, run_dir_of, write_json};
-use crate::{Error, Result};
+use crate::train::{checkpoint, parse_device};
 use evr_core::profile::Split;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{FileEntry, PredictionRecord, ShardWriter, WriterOptions};
@@ -69,29 +69,18 @@ pub struct PredictReport {
     pub seconds: f64,
 }
 
-/// The model config of a checkpoint: `config.json` of its run directory.
-pub fn config_of(ckpt: &Path) -> Result<ModelConfig> {
-    let cfg = run_dir_of(ckpt)
-        .map(|d| d.join("config.json"))
-        .filter(|p| p.is_file())
-        .ok_or_else(|| Error::Data {
-            path: ckpt.into(),
-            message: "no config.json in the run directory of this checkpoint".into(),
-        })?;
-    ModelConfig::load(cfg)
-}
-
-/// Loads a trained model for inference.
+/// Loads a trained perception model (a checkpoint, or a run directory's best) for inference.
 pub fn load_model(
     model: &Path,
     device: Device,
 ) -> Result<(nn::VarStore, TemporalMaskRcnn, PathBuf)> {
-    let ckpt = checkpoint_path(model);
-    let cfg = config_of(&ckpt)?;
-    let vs = nn::VarStore::new(device);
-    let net = TemporalMaskRcnn::new(&vs, &cfg)?;
-    checkpoint::load(&ckpt, &vs, None)?;
-    Ok((vs, net, ckpt))
+    let t = checkpoint::load_trained(
+        model,
+        device,
+        |p| ModelConfig::load(p),
+        TemporalMaskRcnn::new,
+    )?;
+    Ok((t.vs, t.net, t.checkpoint))
 }
 
 /// The file-name stem of a view's predictions: `predictions-test-shortest[-replicated]`.
@@ -183,6 +172,6 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
         "{}.json",
         stem(opts.split, opts.paths, opts.replicate_first)
     );
-    write_json(&opts.out.join(name), &report)?;
+    evr_core::run::write_json(&opts.out.join(name), &report)?;
     Ok(report)
 }

@@ -21,6 +21,7 @@ use evr_core::canvas::Canvas;
 use evr_core::mask::Mask;
 use evr_core::pose::Pose;
 use evr_core::profile::Profile;
+use evr_core::score::{Amodal, AmodalScores, score_amodal};
 use evr_core::shards::{EpisodeRecord, InstanceRecord, PathKind};
 use evr_generator::episode::{EpisodeSpec, render_episode};
 use evr_generator::house::build_scene;
@@ -54,9 +55,18 @@ pub fn score(
     amodal_mask: &Mask,
     w: &RewardWeights,
 ) -> Score {
-    let correct = row.class == class;
-    let box_iou = row.amodal_box.iou(amodal_box);
-    let mask_iou = row.amodal_mask.iou(amodal_mask);
+    let AmodalScores {
+        correct,
+        box_iou,
+        mask_iou,
+    } = score_amodal(
+        row.amodal(),
+        Amodal {
+            class,
+            amodal_box,
+            amodal_mask,
+        },
+    );
     Score {
         correct,
         box_iou,

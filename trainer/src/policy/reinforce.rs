@@ -1,7 +1,8 @@
 //! Stage 2 (paper §4.2): REINFORCE of the policy against the live environment, the perception
-//! frozen, with RMSProp. A run directory holds `run.json` (the options), `config.json` (the
-//! policy config), `references.json` (the val reward of a random policy and of the shortest
-//! paths, computed once), `metrics.jsonl` and `checkpoints/{last,best}.safetensors`.
+//! frozen, with RMSProp: [`Reinforce`] is the [`crate::learner`]'s task (a round is `val_every`
+//! updates; the initial policy is validated first). Its run directory (`RunDir`) adds
+//! `references.json` (the val reward of a random policy and of the shortest paths, computed
+//! once).
 //!
 //! The return is undiscounted reward-to-go G_t = Σ_{k≥t} R_k (which telescopes to r_T − r_{t−1});
 //! the loss is −mean_n Σ_t (G_t − b_t)·log π(a_t) − β·mean H(π). Update u draws its episodes from
@@ -12,19 +13,21 @@ use super::env::{EnvOptions, VecEnv};
 use super::net::PolicyNet;
 use super::{Chooser, Played, play, shortest_actions};
 use crate::data::read_instances;
+use crate::learner::{self, Schedule, Task};
 use crate::predict::load_model;
 use crate::train::checkpoint::{self, OptimizerState, Position};
+use crate::train::early_stop::EarlyStop;
+use crate::train::parse_device;
 use crate::train::rmsprop::RmsProp;
-use crate::train::{Finished, parse_device, write_json, write_report};
 use crate::{Error, Result};
 use evr_core::actions::Action;
 use evr_core::profile::Split;
 use evr_core::rng::Rng;
+use evr_core::run::{self as run_dir, MetricsLine, PolicyUpdate, PolicyVal, RunDir};
 use evr_core::shards::InstanceRecord;
 use evr_generator::render::{Backend, RendererOptions};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
@@ -138,12 +141,6 @@ pub struct PolicyTrainReport {
     pub seconds: f64,
 }
 
-impl Finished for PolicyTrainReport {
-    fn finished(&self) -> bool {
-        self.finished
-    }
-}
-
 /// RMSProp plus the EMA baseline: everything of stage 2 that a checkpoint must restore.
 struct Optim {
     rms: RmsProp,
@@ -203,44 +200,32 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
     }
 }
 
-fn json_err(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::Json {
-        path: path.into(),
-        message: e.to_string(),
-    }
-}
-
 /// Starts a stage-2 run in `opts.out` (which must not hold one already).
 pub fn train(opts: &PolicyTrainOptions, progress: bool) -> Result<PolicyTrainReport> {
-    if opts.out.join("run.json").exists() {
-        return Err(io_err(
-            &opts.out,
-            "already holds a run (run.json); pass --resume to continue it",
-        ));
-    }
-    std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
     let cfg = PolicyConfig::load(&opts.config)?;
-    write_json(&opts.out.join("config.json"), &cfg)?;
-    write_json(&opts.out.join("run.json"), opts)?;
-    let report = run(opts, cfg, false, progress)?;
-    write_report(&opts.out, report)
+    let run = RunDir::create(&opts.out, opts, &cfg)?;
+    let report = fit(opts, cfg, &run, false, progress)?;
+    if report.finished {
+        run.write_report(&report)?;
+    }
+    Ok(report)
 }
 
 /// Continues the stage-2 run in `dir` from its last checkpoint.
 pub fn resume(dir: &Path, progress: bool) -> Result<PolicyTrainReport> {
+    let run = RunDir::at(dir);
     let opts = read_run(dir)?;
-    let cfg = PolicyConfig::load(dir.join("config.json"))?;
-    let has_ckpt = dir.join("checkpoints").join("last.safetensors").is_file();
-    let report = run(&opts, cfg, has_ckpt, progress)?;
-    write_report(dir, report)
+    let cfg = PolicyConfig::load(run.config_file())?;
+    let report = fit(&opts, cfg, &run, true, progress)?;
+    if report.finished {
+        run.write_report(&report)?;
+    }
+    Ok(report)
 }
 
 /// The options of the stage-2 run in `dir` (its `run.json`).
 pub fn read_run(dir: &Path) -> Result<PolicyTrainOptions> {
-    let path = dir.join("run.json");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| json_err(&path, format!("{e} (not a run directory?)")))?;
-    serde_json::from_str(&text).map_err(|e| json_err(&path, e))
+    Ok(RunDir::at(dir).options()?)
 }
 
 /// Whether `dir` holds a stage-2 run (its `run.json` names a perception).
@@ -385,9 +370,215 @@ fn references(
     Ok(References { random, shortest })
 }
 
-fn run(
+/// Stage 2 as the learner's task: one REINFORCE update per step, a validation of the greedy
+/// policy every `val_every` updates and at the end.
+struct Reinforce<'a> {
+    opts: &'a PolicyTrainOptions,
+    cfg: PolicyConfig,
+    env: VecEnv,
+    net: PolicyNet,
+    vs: nn::VarStore,
+    optim: Optim,
+    device: Device,
+    train_set: Vec<InstanceRecord>,
+    val_set: Vec<InstanceRecord>,
+    refs: References,
+    updates: u64,
+    /// Updates per pass over the training instances.
+    per_epoch: u64,
+    /// Instances per update (each played `samples_per_instance` times).
+    per_update: usize,
+    /// The episode order of a pass: (pass, permutation of the training instances).
+    order: (u64, Vec<usize>),
+}
+
+impl Task for Reinforce<'_> {
+    type Val = PolicyEval;
+
+    fn vars(&self) -> &nn::VarStore {
+        &self.vs
+    }
+
+    fn optimizer(&self) -> &dyn OptimizerState {
+        &self.optim
+    }
+
+    fn state_mut(&mut self) -> (&nn::VarStore, &mut dyn OptimizerState) {
+        (&self.vs, &mut self.optim)
+    }
+
+    fn total_steps(&self) -> u64 {
+        self.updates
+    }
+
+    fn done(&self, pos: &Position) -> bool {
+        pos.step >= self.updates
+    }
+
+    fn train_step(&mut self, pos: &mut Position) -> Result<(MetricsLine, String)> {
+        let t0 = Instant::now();
+        let tc = &self.cfg.training;
+        let device = self.device;
+        let t_max = self.env.steps();
+        let k_samples = tc.samples_per_instance.max(1);
+        let epoch = pos.step / self.per_epoch;
+        if self.order.0 != epoch {
+            let mut idx: Vec<usize> = (0..self.train_set.len()).collect();
+            Rng::derived(self.opts.seed, "policy-order", epoch).shuffle(&mut idx);
+            self.order = (epoch, idx);
+        }
+        let k = (pos.step % self.per_epoch) as usize * self.per_update;
+        let batch: Vec<InstanceRecord> = self.order.1[k..k + self.per_update]
+            .iter()
+            .flat_map(|&i| std::iter::repeat_n(&self.train_set[i], k_samples))
+            .cloned()
+            .collect();
+        let mut rng = Rng::derived(self.opts.seed, "policy-actions", pos.step);
+        let played = play(
+            &mut self.env,
+            Some(&self.net),
+            &batch,
+            Chooser::Sample(&mut rng),
+            true,
+            device,
+        )?;
+
+        // Reward-to-go G[n][t] and the baseline b[t].
+        let n = batch.len();
+        let mut g = vec![vec![0f64; t_max]; n];
+        for (i, r) in played.rewards.iter().enumerate() {
+            let mut acc = 0.0;
+            for t in (0..t_max).rev() {
+                acc += r[t];
+                g[i][t] = acc;
+            }
+        }
+        let mean: Vec<f64> = (0..t_max)
+            .map(|t| g.iter().map(|gi| gi[t]).sum::<f64>() / n as f64)
+            .collect();
+        // b[n][t]: per episode, since the leave-one-out baseline differs per sample.
+        let shared = |b: Vec<f64>| vec![b; n];
+        let optim = &mut self.optim;
+        let base: Vec<Vec<f64>> = match tc.baseline {
+            Baseline::None => shared(vec![0.0; t_max]),
+            Baseline::BatchMean => shared(mean.clone()),
+            Baseline::LeaveOneOut => leave_one_out(&g, k_samples),
+            Baseline::Ema => shared({
+                let b = if optim.ema_set {
+                    Vec::<f64>::try_from(&optim.ema)?
+                } else {
+                    mean.clone()
+                };
+                let d = tc.baseline_decay;
+                let next: Vec<f64> = b
+                    .iter()
+                    .zip(&mean)
+                    .map(|(o, m)| d * o + (1.0 - d) * m)
+                    .collect();
+                optim.ema = Tensor::from_slice(&next);
+                optim.ema_set = true;
+                b
+            }),
+        };
+        let mut adv = Vec::with_capacity(t_max * n);
+        for t in 0..t_max {
+            adv.extend((0..n).map(|i| (g[i][t] - base[i][t]) as f32));
+        }
+        let adv = Tensor::from_slice(&adv)
+            .view([t_max as i64, n as i64])
+            .to_device(device);
+        let logp = Tensor::stack(&played.log_probs, 0);
+        let entropy = Tensor::stack(&played.entropy, 0).mean(Kind::Float);
+        let loss = policy_loss(&logp, &adv, &entropy, tc.entropy);
+        optim.rms.zero_grad();
+        loss.backward();
+        let grad_norm = optim.rms.clip_grad_norm(tc.grad_clip_norm);
+        optim.rms.step(tc.lr);
+        pos.step += 1;
+        pos.epoch = pos.step / self.per_epoch;
+        pos.batch = pos.step % self.per_epoch;
+
+        let ep = played.episode_rewards();
+        let mut actions = [0u64; Action::COUNT];
+        for a in played.actions.iter().flatten() {
+            actions[a.index() as usize] += 1;
+        }
+        let reward = ep.iter().sum::<f64>() / n as f64;
+        let line = MetricsLine::PolicyTrain(PolicyUpdate {
+            step: pos.step,
+            epoch,
+            lr: tc.lr,
+            reward,
+            final_reward: played.scores.iter().map(|s| s[t_max].reward).sum::<f64>() / n as f64,
+            loss: loss.double_value(&[]),
+            entropy: entropy.double_value(&[]),
+            grad_norm,
+            actions,
+            step_seconds: t0.elapsed().as_secs_f64(),
+        });
+        Ok((line, format!("reward {reward:+.2}")))
+    }
+
+    fn round_ends(&self, pos: &Position) -> bool {
+        pos.step % self.cfg.training.val_every == 0 || pos.step == self.updates
+    }
+
+    fn validate(&mut self) -> Result<PolicyEval> {
+        let envs = self.cfg.training.envs;
+        let (net, val, device) = (&self.net, &self.val_set, self.device);
+        evaluate(
+            &mut self.env,
+            Some(net),
+            val,
+            envs,
+            &mut |_, _| Ok(None),
+            device,
+        )
+    }
+
+    fn score(&self, val: &PolicyEval) -> f64 {
+        val.reward
+    }
+
+    fn val_line(&self, pos: &Position, val: &PolicyEval, improved: bool) -> MetricsLine {
+        MetricsLine::PolicyVal(PolicyVal {
+            step: pos.step,
+            reward: val.reward,
+            final_reward: val.final_reward,
+            class_acc: val.class_acc,
+            box_iou: val.box_iou,
+            mask_iou: val.mask_iou,
+            collision_rate: val.collision_rate,
+            action_distribution: val.action_distribution.clone(),
+            best: improved,
+            random_reward: self.refs.random.reward,
+            shortest_reward: self.refs.shortest.reward,
+        })
+    }
+
+    fn rescore(&mut self, best: &Path) -> Result<PolicyEval> {
+        let vs = nn::VarStore::new(self.device);
+        let net = PolicyNet::new(&vs, &self.cfg)?;
+        checkpoint::load(best, &vs, None)?;
+        let envs = self.cfg.training.envs;
+        let (val, device) = (&self.val_set, self.device);
+        evaluate(
+            &mut self.env,
+            Some(&net),
+            val,
+            envs,
+            &mut |_, _| Ok(None),
+            device,
+        )
+    }
+}
+
+/// Builds stage 2's task (the instances, the environment, the policy, its optimiser, the
+/// references) and fits it.
+fn fit(
     opts: &PolicyTrainOptions,
     cfg: PolicyConfig,
+    run: &RunDir,
     resume: bool,
     progress: bool,
 ) -> Result<PolicyTrainReport> {
@@ -434,21 +625,18 @@ fn run(
     tch::manual_seed(opts.seed as i64);
     let vs = nn::VarStore::new(device);
     let net = PolicyNet::new(&vs, &cfg)?;
-    let mut optim = Optim {
+    let optim = Optim {
         rms: RmsProp::new(&vs, tc.alpha, tc.eps),
         ema: Tensor::zeros([t_max as i64], (Kind::Double, Device::Cpu)),
         ema_set: false,
     };
 
-    let refs_path = opts.out.join("references.json");
-    let refs: References = match std::fs::read_to_string(&refs_path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-    {
-        Some(r) => r,
-        None => {
+    let refs_path = run.references_file();
+    let refs: References = match run_dir::read_json(&refs_path, "") {
+        Ok(r) => r,
+        Err(_) => {
             let r = references(&mut env, &val_set, tc.envs, opts.seed, device)?;
-            write_json(&refs_path, &r)?;
+            run_dir::write_json(&refs_path, &r)?;
             r
         }
     };
@@ -457,176 +645,47 @@ fn run(
         shortest = refs.shortest.reward,
         "val reward of the references"
     );
-
-    let ckpt_dir = opts.out.join("checkpoints");
-    let last = ckpt_dir.join("last.safetensors");
-    let best = ckpt_dir.join("best.safetensors");
-    let metrics_path = opts.out.join("metrics.jsonl");
-    let mut pos = if resume {
-        checkpoint::load(&last, &vs, Some(&mut optim))?
-    } else {
-        Position::START
+    let schedule = Schedule {
+        checkpoint_every: opts.checkpoint_every,
+        stop_after: opts.stop_after,
+        early: EarlyStop {
+            patience: None,
+            min_epochs: 0,
+        },
+        validate_first: true,
+        progress,
     };
-    trim_metrics(&metrics_path, pos.step)?;
-    let mut metrics = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&metrics_path)
-        .map_err(|e| json_err(&metrics_path, e))?;
-    let mut log = |v: serde_json::Value| -> Result<()> {
-        writeln!(metrics, "{v}").map_err(|e| json_err(&metrics_path, e))
+    let mut task = Reinforce {
+        opts,
+        cfg,
+        env,
+        net,
+        vs,
+        optim,
+        device,
+        train_set,
+        val_set,
+        refs,
+        updates,
+        per_epoch,
+        per_update,
+        order: (u64::MAX, Vec::new()),
     };
-
-    let bar = crate::train::progress_bar(progress, updates, pos.step);
-    let mut best_val: Option<PolicyEval> = None;
-    if pos.step == 0 {
-        // The initial policy: the bar every update must clear.
-        best_val = val_round(
-            &mut env, &net, &val_set, tc.envs, device, &mut pos, &best, &vs, &refs, &mut log,
-        )?;
-    }
-    let mut finished = true;
-    let mut order: (u64, Vec<usize>) = (u64::MAX, Vec::new());
-    while pos.step < updates {
-        let t0 = Instant::now();
-        let epoch = pos.step / per_epoch;
-        if order.0 != epoch {
-            let mut idx: Vec<usize> = (0..train_set.len()).collect();
-            Rng::derived(opts.seed, "policy-order", epoch).shuffle(&mut idx);
-            order = (epoch, idx);
-        }
-        let k = (pos.step % per_epoch) as usize * per_update;
-        let batch: Vec<InstanceRecord> = order.1[k..k + per_update]
-            .iter()
-            .flat_map(|&i| std::iter::repeat_n(&train_set[i], k_samples))
-            .cloned()
-            .collect();
-        let mut rng = Rng::derived(opts.seed, "policy-actions", pos.step);
-        let played = play(
-            &mut env,
-            Some(&net),
-            &batch,
-            Chooser::Sample(&mut rng),
-            true,
-            device,
-        )?;
-
-        // Reward-to-go G[n][t] and the baseline b[t].
-        let n = batch.len();
-        let mut g = vec![vec![0f64; t_max]; n];
-        for (i, r) in played.rewards.iter().enumerate() {
-            let mut acc = 0.0;
-            for t in (0..t_max).rev() {
-                acc += r[t];
-                g[i][t] = acc;
-            }
-        }
-        let mean: Vec<f64> = (0..t_max)
-            .map(|t| g.iter().map(|gi| gi[t]).sum::<f64>() / n as f64)
-            .collect();
-        // b[n][t]: per episode, since the leave-one-out baseline differs per sample.
-        let shared = |b: Vec<f64>| vec![b; n];
-        let base: Vec<Vec<f64>> = match tc.baseline {
-            Baseline::None => shared(vec![0.0; t_max]),
-            Baseline::BatchMean => shared(mean.clone()),
-            Baseline::LeaveOneOut => leave_one_out(&g, k_samples),
-            Baseline::Ema => shared({
-                let b = if optim.ema_set {
-                    Vec::<f64>::try_from(&optim.ema)?
-                } else {
-                    mean.clone()
-                };
-                let d = tc.baseline_decay;
-                let next: Vec<f64> = b
-                    .iter()
-                    .zip(&mean)
-                    .map(|(o, m)| d * o + (1.0 - d) * m)
-                    .collect();
-                optim.ema = Tensor::from_slice(&next);
-                optim.ema_set = true;
-                b
-            }),
-        };
-        let mut adv = Vec::with_capacity(t_max * n);
-        for t in 0..t_max {
-            adv.extend((0..n).map(|i| (g[i][t] - base[i][t]) as f32));
-        }
-        let adv = Tensor::from_slice(&adv)
-            .view([t_max as i64, n as i64])
-            .to_device(device);
-        let logp = Tensor::stack(&played.log_probs, 0);
-        let entropy = Tensor::stack(&played.entropy, 0).mean(Kind::Float);
-        let loss = policy_loss(&logp, &adv, &entropy, tc.entropy);
-        optim.rms.zero_grad();
-        loss.backward();
-        let grad_norm = optim.rms.clip_grad_norm(tc.grad_clip_norm);
-        optim.rms.step(tc.lr);
-        pos.step += 1;
-        pos.epoch = pos.step / per_epoch;
-        pos.batch = pos.step % per_epoch;
-
-        let ep = played.episode_rewards();
-        let mut counts = [0u64; Action::COUNT];
-        for a in played.actions.iter().flatten() {
-            counts[a.index() as usize] += 1;
-        }
-        let mean_reward = ep.iter().sum::<f64>() / n as f64;
-        log(serde_json::json!({
-            "kind": "train", "step": pos.step, "epoch": epoch, "lr": tc.lr,
-            "reward": mean_reward,
-            "final_reward": played.scores.iter().map(|s| s[t_max].reward).sum::<f64>() / n as f64,
-            "loss": loss.double_value(&[]), "entropy": entropy.double_value(&[]),
-            "grad_norm": grad_norm, "actions": counts,
-            "step_seconds": t0.elapsed().as_secs_f64(),
-        }))?;
-        bar.set_message(format!("reward {mean_reward:+.2}"));
-        bar.inc(1);
-
-        let stop = opts.stop_after.is_some_and(|s| pos.step >= s);
-        if pos.step % tc.val_every == 0 || pos.step == updates {
-            let v = val_round(
-                &mut env, &net, &val_set, tc.envs, device, &mut pos, &best, &vs, &refs, &mut log,
-            )?;
-            if v.is_some() {
-                best_val = v;
-            }
-        }
-        if stop || pos.step % opts.checkpoint_every.max(1) == 0 || pos.step == updates {
-            checkpoint::save(&last, &vs, Some(&optim), &pos)?;
-        }
-        if stop && pos.step < updates {
-            finished = false;
-            break;
-        }
-    }
-    bar.finish_and_clear();
-    if best_val.is_none() && best.is_file() {
-        // The best update was before a resume: score its checkpoint again.
-        let vs_best = nn::VarStore::new(device);
-        let net_best = PolicyNet::new(&vs_best, &cfg)?;
-        checkpoint::load(&best, &vs_best, None)?;
-        best_val = Some(evaluate(
-            &mut env,
-            Some(&net_best),
-            &val_set,
-            tc.envs,
-            &mut |_, _| Ok(None),
-            device,
-        )?);
-    }
+    let fitted = learner::fit(&mut task, run, resume, &schedule)?;
+    let refs = task.refs;
     Ok(PolicyTrainReport {
         run_dir: opts.out.clone(),
         stage: 2,
-        updates: pos.step,
-        finished,
-        best_update: pos.best_epoch,
-        val_reward: best_val.as_ref().map_or(f64::NAN, |v| v.reward),
+        updates: fitted.pos.step,
+        finished: fitted.finished,
+        best_update: fitted.pos.best_step.unwrap_or(0),
+        val_reward: fitted.best.as_ref().map_or(f64::NAN, |v| v.reward),
         val_reward_random: refs.random.reward,
         val_reward_shortest: refs.shortest.reward,
-        val: best_val,
+        val: fitted.best,
+        train_instances: task.train_set.len(),
+        val_instances: task.val_set.len(),
         references: refs,
-        train_instances: train_set.len(),
-        val_instances: val_set.len(),
         seconds: started.elapsed().as_secs_f64(),
     })
 }
@@ -656,77 +715,14 @@ fn leave_one_out(g: &[Vec<f64>], k: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Scores the greedy policy on val, logs it, and keeps it as the best checkpoint when its
-/// mean reward is the highest so far (returned then).
-#[allow(clippy::too_many_arguments)]
-fn val_round(
-    env: &mut VecEnv,
-    net: &PolicyNet,
-    val_set: &[InstanceRecord],
-    envs: usize,
-    device: Device,
-    pos: &mut Position,
-    best: &Path,
-    vs: &nn::VarStore,
-    refs: &References,
-    log: &mut dyn FnMut(serde_json::Value) -> Result<()>,
-) -> Result<Option<PolicyEval>> {
-    let val = evaluate(env, Some(net), val_set, envs, &mut |_, _| Ok(None), device)?;
-    // The first round (the initial policy, update 0) sets the bar; rewards may be below any
-    // fixed sentinel. `best_epoch` holds the update of the best policy.
-    let improved = pos.step == 0 || val.reward > pos.best_score;
-    if improved {
-        pos.best_score = val.reward;
-        pos.best_epoch = pos.step;
-        checkpoint::save(best, vs, None, pos)?;
-    }
-    tracing::info!(
-        update = pos.step,
-        reward = val.reward,
-        best = improved,
-        "validation"
-    );
-    log(serde_json::json!({
-        "kind": "val", "step": pos.step, "reward": val.reward, "final_reward": val.final_reward,
-        "class_acc": val.class_acc, "box_iou": val.box_iou, "mask_iou": val.mask_iou,
-        "collision_rate": val.collision_rate, "action_distribution": val.action_distribution,
-        "best": improved, "random_reward": refs.random.reward, "shortest_reward": refs.shortest.reward,
-    }))?;
-    Ok(improved.then_some(val))
-}
-
-/// Keeps the lines of `metrics.jsonl` up to update `step` (a resumed run redoes the rest).
-fn trim_metrics(path: &Path, step: u64) -> Result<()> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(());
-    };
-    let kept: String = text
-        .lines()
-        .filter(|l| {
-            serde_json::from_str::<serde_json::Value>(l)
-                .ok()
-                .and_then(|v| v["step"].as_u64())
-                .is_some_and(|s| s <= step)
-        })
-        .map(|l| format!("{l}\n"))
-        .collect();
-    std::fs::write(path, kept).map_err(|e| json_err(path, e))
-}
-
-/// Loads a trained policy (a checkpoint, or a run directory's best) with its config.
+/// Loads a trained policy (a checkpoint, or a run directory's best) with its run's options.
 pub fn load_policy(
     policy: &Path,
     device: Device,
 ) -> Result<(nn::VarStore, PolicyNet, PathBuf, PolicyTrainOptions)> {
-    let ckpt = crate::train::checkpoint_path(policy);
-    let dir = crate::train::run_dir_of(&ckpt)
-        .ok_or_else(|| io_err(&ckpt, "not inside a run directory (RUN/checkpoints/…)"))?;
-    let run = read_run(dir)?;
-    let cfg = PolicyConfig::load(dir.join("config.json"))?;
-    let vs = nn::VarStore::new(device);
-    let net = PolicyNet::new(&vs, &cfg)?;
-    checkpoint::load(&ckpt, &vs, None)?;
-    Ok((vs, net, ckpt, run))
+    let t = checkpoint::load_trained(policy, device, |p| PolicyConfig::load(p), PolicyNet::new)?;
+    let run = read_run(t.run.root())?;
+    Ok((t.vs, t.net, t.checkpoint, run))
 }
 
 #[cfg(test)]

@@ -126,7 +126,7 @@ pub fn rollout(o: &RolloutOptions) -> Result<RolloutReport> {
 
     let envs = cfg.training.envs.max(1);
     let (mut kept, mut written) = (0, 0);
-    let bar = crate::train::progress_bar(
+    let bar = crate::learner::progress_bar(
         std::io::IsTerminal::is_terminal(&std::io::stderr()),
         instances.len() as u64,
         0,

@@ -9,6 +9,7 @@
 //! stream derived from (seed, update), the models are initialised once from the seed, and they
 //! have no dropout. The position is therefore all a resumed run needs.
 use crate::{Error, Result};
+use evr_core::run::RunDir;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use tch::{Kind, Tensor, nn};
@@ -28,6 +29,9 @@ pub struct Position {
     pub best_score: f64,
     /// Epoch (1-based) of the best score, 0 if none.
     pub best_epoch: u64,
+    /// Optimiser step of the best score (None before the first validation; stage 2's initial
+    /// policy is step 0).
+    pub best_step: Option<u64>,
 }
 
 impl Position {
@@ -38,6 +42,7 @@ impl Position {
         step: 0,
         best_score: -1.0,
         best_epoch: 0,
+        best_step: None,
     };
 }
 
@@ -84,6 +89,11 @@ pub fn save(
     named.push(("state.batch".into(), scalar_i(pos.batch)));
     named.push(("state.step".into(), scalar_i(pos.step)));
     named.push(("state.best_epoch".into(), scalar_i(pos.best_epoch)));
+    // −1: no validation yet.
+    named.push((
+        "state.best_step".into(),
+        Tensor::from_slice(&[pos.best_step.map_or(-1, |s| s as i64)]),
+    ));
     named.push((
         "state.best_score".into(),
         Tensor::from_slice(&[pos.best_score]),
@@ -155,11 +165,65 @@ pub fn load(
         .get("state.best_score")
         .ok_or_else(|| ckpt_err(path, "no `state.best_score`"))?
         .double_value(&[0]);
+    let best_epoch = int("state.best_epoch")?;
+    let best_step = match t.get("state.best_step") {
+        Some(v) => u64::try_from(v.to_kind(Kind::Int64).int64_value(&[0])).ok(),
+        // Checkpoints written before `best_step` existed: stage 2 kept the best update in
+        // `best_epoch`, stages 1 and 3 the best epoch (0: none yet); only "is there a best"
+        // matters for them.
+        None => (best_epoch > 0 || best_score != -1.0).then_some(best_epoch),
+    };
     Ok(Position {
         epoch: int("state.epoch")?,
         batch: int("state.batch")?,
         step: int("state.step")?,
         best_score,
-        best_epoch: int("state.best_epoch")?,
+        best_epoch,
+        best_step,
+    })
+}
+
+/// A trained network with its run: what `evr predict`, stage 2 (the frozen perception) and the
+/// rollouts load.
+pub struct Trained<C, N> {
+    /// The network's variables.
+    pub vs: nn::VarStore,
+    /// The network.
+    pub net: N,
+    /// The config of its run (`config.json`).
+    pub config: C,
+    /// The checkpoint file loaded.
+    pub checkpoint: PathBuf,
+    /// Its run directory.
+    pub run: RunDir,
+}
+
+/// Loads the network of `path` (a checkpoint file, or a run directory: its best checkpoint):
+/// the run's `config.json` through `load_config`, the network through `build`, then the
+/// weights.
+pub fn load_trained<C, N>(
+    path: &Path,
+    device: tch::Device,
+    load_config: impl FnOnce(&Path) -> Result<C>,
+    build: impl FnOnce(&nn::VarStore, &C) -> Result<N>,
+) -> Result<Trained<C, N>> {
+    let checkpoint = RunDir::checkpoint_named(path);
+    let run = RunDir::of_checkpoint(&checkpoint)
+        .filter(|r| r.config_file().is_file())
+        .ok_or_else(|| Error::Data {
+            path: checkpoint.clone(),
+            message: "no config.json in the run directory of this checkpoint (RUN/checkpoints/…)"
+                .into(),
+        })?;
+    let config = load_config(&run.config_file())?;
+    let vs = nn::VarStore::new(device);
+    let net = build(&vs, &config)?;
+    load(&checkpoint, &vs, None)?;
+    Ok(Trained {
+        vs,
+        net,
+        config,
+        checkpoint,
+        run,
     })
 }

@@ -23,13 +23,15 @@ pub struct EarlyStop {
 }
 
 impl EarlyStop {
-    /// Records the validation `score` of the epoch that just ended (`pos.epoch` already counts
-    /// it) and says whether it is the best and whether training should end.
+    /// Records the validation `score` of the round that just ended (`pos.epoch` already counts
+    /// it) and says whether it is the best and whether training should end. The first
+    /// validation is always the best so far (a reward may lie below any fixed sentinel).
     pub fn observe(&self, pos: &mut Position, score: f64) -> Verdict {
-        let improved = score > pos.best_score;
+        let improved = pos.best_step.is_none() || score > pos.best_score;
         if improved {
             pos.best_score = score;
             pos.best_epoch = pos.epoch;
+            pos.best_step = Some(pos.step);
         }
         Verdict {
             improved,

@@ -1,11 +1,11 @@
 //! Perception training, stages 1 and 3 (spec §7, paper §4.2): SGD over the shards, validation
 //! after every epoch, the best and the last checkpoint kept, metrics as JSONL.
 //!
-//! A run directory holds `run.json` (the options, so `--resume RUN` needs nothing else),
-//! `config.json` (the model config), `metrics.jsonl`, and `checkpoints/{last,best}.safetensors`.
-//! A resumed run continues from `last` to the same weights an uninterrupted run reaches (on
-//! CPU with the same thread count): the order of the batches is a function of (seed, epoch),
-//! the momentum buffers are in the checkpoint, and nothing else is random.
+//! The run directory is `evr_core::run::RunDir`'s; the loop is the [`crate::learner`]'s, with
+//! [`Perception`] as its task (a round is an epoch). A resumed run continues from `last` to the
+//! same weights an uninterrupted run reaches (on CPU with the same thread count): the order of
+//! the batches is a function of (seed, epoch), the momentum buffers are in the checkpoint, and
+//! nothing else is random.
 
 pub mod checkpoint;
 pub mod early_stop;
@@ -14,16 +14,17 @@ pub mod sgd;
 pub mod step;
 pub mod validate;
 
-use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
+use crate::data::{Batches, EpisodeIndex, Loader, LoaderConfig, Paths, View};
+use crate::learner::{self, Schedule, Task};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::{ModelConfig, StageConfig};
 use crate::{Error, Result};
-use checkpoint::Position;
+use checkpoint::{OptimizerState, Position};
 use evr_core::profile::Split;
+use evr_core::run::{MetricsLine, PerceptionStep, PerceptionVal, RunDir};
 use evr_core::shards::Manifest;
 use serde::{Deserialize, Serialize};
 use sgd::Sgd;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, nn};
@@ -155,91 +156,27 @@ pub fn parse_device(s: &str) -> Result<Device> {
     }
 }
 
-/// The checkpoint a path names: a file as is, a run directory's best checkpoint.
-pub fn checkpoint_path(p: &Path) -> PathBuf {
-    if p.is_dir() {
-        p.join("checkpoints").join("best.safetensors")
-    } else {
-        p.to_path_buf()
-    }
-}
-
-/// The run directory of a checkpoint file (`RUN/checkpoints/x.safetensors` → `RUN`).
-pub fn run_dir_of(ckpt: &Path) -> Option<&Path> {
-    ckpt.parent().and_then(Path::parent)
-}
-
-/// Writes `value` as pretty JSON to `path` through a `.tmp` file and a rename.
-pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
-    let json_err = |message: String| Error::Json {
-        path: path.into(),
-        message,
-    };
-    let text = serde_json::to_string_pretty(value)
-        .map_err(|e| json_err(format!("cannot serialise: {e}")))?;
-    let tmp = PathBuf::from(format!("{}.tmp", path.display()));
-    std::fs::write(&tmp, text + "\n")
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| json_err(e.to_string()))
-}
-
-/// Name of the file a finished run's report is written to (what `evr reproduce` checks).
-pub const REPORT_FILE: &str = "report.json";
-
-/// Writes a finished run's report to `RUN/report.json` and hands it back.
-pub(crate) fn write_report<R: Serialize + Finished>(dir: &Path, report: R) -> Result<R> {
-    if report.finished() {
-        write_json(&dir.join(REPORT_FILE), &report)?;
+/// Starts a run in `opts.out` (which must not hold one already).
+pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
+    let cfg = ModelConfig::load(&opts.config)?;
+    let run = RunDir::create(&opts.out, opts, &cfg)?;
+    let report = fit(opts, cfg, &run, false, progress)?;
+    if report.finished {
+        run.write_report(&report)?;
     }
     Ok(report)
 }
 
-/// Whether a run's report says it ran to the end.
-pub(crate) trait Finished {
-    /// True when every epoch or update ran.
-    fn finished(&self) -> bool;
-}
-
-impl Finished for TrainReport {
-    fn finished(&self) -> bool {
-        self.finished
-    }
-}
-
-/// Starts a run in `opts.out` (which must not hold one already).
-pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
-    if opts.out.join("run.json").exists() {
-        return Err(Error::Data {
-            path: opts.out.clone(),
-            message: "already holds a run (run.json); pass --resume to continue it".into(),
-        });
-    }
-    std::fs::create_dir_all(&opts.out).map_err(|e| Error::Data {
-        path: opts.out.clone(),
-        message: e.to_string(),
-    })?;
-    let cfg = ModelConfig::load(&opts.config)?;
-    write_json(&opts.out.join("config.json"), &cfg)?;
-    write_json(&opts.out.join("run.json"), opts)?;
-    let report = run(opts, cfg, false, progress)?;
-    write_report(&opts.out, report)
-}
-
 /// Continues the run in `dir` from its last checkpoint (or starts it if it has none yet).
 pub fn resume(dir: &Path, progress: bool) -> Result<TrainReport> {
-    let run_json = dir.join("run.json");
-    let text = std::fs::read_to_string(&run_json).map_err(|e| Error::Json {
-        path: run_json.clone(),
-        message: format!("{e} (not a run directory?)"),
-    })?;
-    let opts: TrainOptions = serde_json::from_str(&text).map_err(|e| Error::Json {
-        path: run_json.clone(),
-        message: e.to_string(),
-    })?;
-    let cfg = ModelConfig::load(dir.join("config.json"))?;
-    let has_ckpt = dir.join("checkpoints").join("last.safetensors").is_file();
-    let report = run(&opts, cfg, has_ckpt, progress)?;
-    write_report(dir, report)
+    let run = RunDir::at(dir);
+    let opts: TrainOptions = run.options()?;
+    let cfg = ModelConfig::load(run.config_file())?;
+    let report = fit(&opts, cfg, &run, true, progress)?;
+    if report.finished {
+        run.write_report(&report)?;
+    }
+    Ok(report)
 }
 
 /// The seed of a dataset directory's profile (the default seed of a run).
@@ -285,34 +222,144 @@ fn majority_class(loader: &Loader) -> usize {
         .unwrap_or(0)
 }
 
-/// Keeps the lines of `metrics.jsonl` that a resumed run has not redone: train lines up to
-/// `pos.step` and val lines of finished epochs.
-fn trim_metrics(path: &Path, pos: &Position) -> Result<()> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(());
-    };
-    let kept: Vec<&str> = text
-        .lines()
-        .filter(|l| {
-            let v: serde_json::Value = serde_json::from_str(l).unwrap_or_default();
-            match v["kind"].as_str() {
-                Some("train") => v["step"].as_u64().is_some_and(|s| s <= pos.step),
-                Some("val") => v["epoch"].as_u64().is_some_and(|e| e <= pos.epoch),
-                _ => false,
-            }
-        })
-        .collect();
-    let mut out = kept.join("\n");
-    if !out.is_empty() {
-        out.push('\n');
-    }
-    std::fs::write(path, out).map_err(|e| Error::Json {
-        path: path.into(),
-        message: e.to_string(),
-    })
+/// Stages 1 and 3 as the learner's task: SGD over the training loader, a validation round per
+/// epoch.
+struct Perception {
+    model: TemporalMaskRcnn,
+    vs: nn::VarStore,
+    sgd: Sgd,
+    stage: StageConfig,
+    cfg: ModelConfig,
+    device: Device,
+    train: Loader,
+    val: Loader,
+    /// The batches of the epoch being trained (started at the first step of the epoch, or of
+    /// the resumed run).
+    batches: Option<Batches>,
+    per_epoch: u64,
+    epochs: u64,
+    baseline: ValMetrics,
 }
 
-fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> Result<TrainReport> {
+impl Task for Perception {
+    type Val = ValMetrics;
+
+    fn vars(&self) -> &nn::VarStore {
+        &self.vs
+    }
+
+    fn optimizer(&self) -> &dyn OptimizerState {
+        &self.sgd
+    }
+
+    fn state_mut(&mut self) -> (&nn::VarStore, &mut dyn OptimizerState) {
+        (&self.vs, &mut self.sgd)
+    }
+
+    fn total_steps(&self) -> u64 {
+        self.epochs * self.per_epoch
+    }
+
+    fn done(&self, pos: &Position) -> bool {
+        pos.epoch >= self.epochs
+    }
+
+    fn train_step(&mut self, pos: &mut Position) -> Result<(MetricsLine, String)> {
+        let (epoch, start) = (pos.epoch, pos.batch);
+        let batches = self
+            .batches
+            .get_or_insert_with(|| self.train.epoch(epoch, start as usize));
+        let batch = batches.next().ok_or_else(|| {
+            Error::Checkpoint(format!(
+                "resumed at batch {start} of epoch {epoch}, past its {} batches (a checkpoint \
+                 of an older evr, written before that epoch's validation)",
+                self.per_epoch
+            ))
+        })??;
+        let t0 = Instant::now();
+        let lr = self.stage.lr_at(pos.step, self.per_epoch);
+        let (input, device) = (self.cfg.input, self.device);
+        let frames = |start: usize, n: usize| batch.input_frames_of(start, n, &input, device);
+        let micro = self.stage.micro_batch.unwrap_or(self.stage.batch);
+        self.sgd.zero_grad();
+        let l = step::accumulate(&self.model, &frames, &batch.b0, &batch.targets, micro).map_err(
+            |e| match e {
+                Error::Diverged { loss, .. } => Error::Diverged {
+                    step: Some(pos.step),
+                    epoch: Some(pos.epoch),
+                    loss,
+                },
+                e => e,
+            },
+        )?;
+        self.sgd.step(lr);
+        pos.step += 1;
+        pos.batch += 1;
+        let line = MetricsLine::Train(PerceptionStep {
+            step: pos.step,
+            epoch: pos.epoch,
+            lr,
+            loss: l.total,
+            loss_class: l.class,
+            loss_box: l.box_reg,
+            loss_mask: l.mask,
+            train_acc: l.acc,
+            step_seconds: t0.elapsed().as_secs_f64(),
+        });
+        Ok((line, format!("loss {:.3}", l.total)))
+    }
+
+    fn round_ends(&self, pos: &Position) -> bool {
+        pos.batch >= self.per_epoch
+    }
+
+    fn end_round(&mut self, pos: &mut Position) {
+        pos.epoch += 1;
+        pos.batch = 0;
+        self.batches = None;
+    }
+
+    fn validate(&mut self) -> Result<ValMetrics> {
+        validate::validate(&self.model, &self.val, self.device)
+    }
+
+    fn score(&self, val: &ValMetrics) -> f64 {
+        val.score()
+    }
+
+    fn val_line(&self, pos: &Position, val: &ValMetrics, improved: bool) -> MetricsLine {
+        let b = &self.baseline;
+        MetricsLine::Val(PerceptionVal {
+            epoch: pos.epoch,
+            step: pos.step,
+            class_acc: val.class_acc,
+            box_iou: val.box_iou,
+            mask_iou: val.mask_iou,
+            score: val.score(),
+            best: improved,
+            baseline_class_acc: b.class_acc,
+            baseline_box_iou: b.box_iou,
+            baseline_mask_iou: b.mask_iou,
+        })
+    }
+
+    fn rescore(&mut self, best: &Path) -> Result<ValMetrics> {
+        let vs = nn::VarStore::new(self.device);
+        let m = TemporalMaskRcnn::new(&vs, &self.cfg)?;
+        checkpoint::load(best, &vs, None)?;
+        validate::validate(&m, &self.val, self.device)
+    }
+}
+
+/// Builds the task of a run (model, its starting weights, the optimiser, the loaders) and fits
+/// it.
+fn fit(
+    opts: &TrainOptions,
+    cfg: ModelConfig,
+    run: &RunDir,
+    resume: bool,
+    progress: bool,
+) -> Result<TrainReport> {
     let started = Instant::now();
     let device = parse_device(&opts.device)?;
     let paths = Paths::from_name(&opts.paths).ok_or_else(|| Error::Options {
@@ -322,8 +369,8 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
     if opts.threads > 0 {
         tch::set_num_threads(opts.threads as i32);
     }
-    let stage_cfg = opts.stage.settings(&cfg).clone();
-    let epochs = opts.epochs.unwrap_or(stage_cfg.epochs) as u64;
+    let stage = opts.stage.settings(&cfg).clone();
+    let epochs = opts.epochs.unwrap_or(stage.epochs) as u64;
 
     tch::manual_seed(opts.seed as i64);
     let vs = nn::VarStore::new(device);
@@ -337,7 +384,7 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
         }
         // Stage 3 fine-tunes a stage-1 model; stage 1 may warm-start from one (SP from PP).
         (_, Some(from), None) => {
-            checkpoint::load(&checkpoint_path(from), &vs, None)?;
+            checkpoint::load(&RunDir::checkpoint_named(from), &vs, None)?;
         }
         (Stage::Three, None, _) => {
             return Err(Error::Options {
@@ -351,172 +398,60 @@ fn run(opts: &TrainOptions, cfg: ModelConfig, resume: bool, progress: bool) -> R
         (Stage::One, None, None) => {}
     }
     model.freeze(&vs);
-    let mut sgd = Sgd::new(&vs, &stage_cfg);
+    let sgd = Sgd::new(&vs, &stage);
 
-    let train_loader = loader_for(opts, Split::Train, paths, &cfg, stage_cfg.batch)?;
-    let val_loader = loader_for(opts, Split::Val, paths, &cfg, stage_cfg.batch)?;
-    let per_epoch = train_loader.batches_per_epoch() as u64;
+    let train = loader_for(opts, Split::Train, paths, &cfg, stage.batch)?;
+    let val = loader_for(opts, Split::Val, paths, &cfg, stage.batch)?;
+    let per_epoch = train.batches_per_epoch() as u64;
     if per_epoch == 0 {
         return Err(Error::Data {
             path: opts.data.clone(),
             message: format!(
                 "{} training episodes, fewer than one batch of {}",
-                train_loader.index().episodes.len(),
-                stage_cfg.batch
+                train.index().episodes.len(),
+                stage.batch
             ),
         });
     }
-
-    let ckpt_dir = opts.out.join("checkpoints");
-    let last = ckpt_dir.join("last.safetensors");
-    let best = ckpt_dir.join("best.safetensors");
-    let metrics_path = opts.out.join("metrics.jsonl");
-    let mut pos = if resume {
-        let p = checkpoint::load(&last, &vs, Some(&mut sgd))?;
-        tracing::info!(epoch = p.epoch, batch = p.batch, step = p.step, "resuming");
-        p
-    } else {
-        Position::START
+    let baseline = validate::copy_baselines(&val, majority_class(&train))?;
+    let schedule = Schedule {
+        checkpoint_every: opts.checkpoint_every,
+        stop_after: opts.stop_after,
+        early: early_stop::EarlyStop {
+            patience: stage.patience,
+            min_epochs: stage.min_epochs,
+        },
+        validate_first: false,
+        progress,
     };
-    trim_metrics(&metrics_path, &pos)?;
-    let mut metrics = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&metrics_path)
-        .map_err(|e| Error::Json {
-            path: metrics_path.clone(),
-            message: e.to_string(),
-        })?;
-    let mut log = |v: serde_json::Value| -> Result<()> {
-        writeln!(metrics, "{v}").map_err(|e| Error::Json {
-            path: metrics_path.clone(),
-            message: e.to_string(),
-        })
+    let mut task = Perception {
+        model,
+        vs,
+        sgd,
+        stage,
+        cfg,
+        device,
+        train,
+        val,
+        batches: None,
+        per_epoch,
+        epochs,
+        baseline,
     };
-
-    let baseline = validate::copy_baselines(&val_loader, majority_class(&train_loader))?;
-    let total = epochs * per_epoch;
-    let bar = progress_bar(progress, total, pos.epoch * per_epoch + pos.batch);
-    let input = cfg.input;
-    let mut best_val: Option<ValMetrics> = None;
-    let mut finished = true;
-    let early = early_stop::EarlyStop {
-        patience: stage_cfg.patience,
-        min_epochs: stage_cfg.min_epochs,
-    };
-    let mut stopped_early = early.exhausted(&pos) && pos.epoch < epochs;
-    let micro = stage_cfg.micro_batch.unwrap_or(stage_cfg.batch);
-    'epochs: while pos.epoch < epochs && !stopped_early {
-        for batch in train_loader.epoch(pos.epoch, pos.batch as usize) {
-            let batch = batch?;
-            let t0 = Instant::now();
-            let lr = stage_cfg.lr_at(pos.step, per_epoch);
-            let frames = |start: usize, n: usize| batch.input_frames_of(start, n, &input, device);
-            sgd.zero_grad();
-            let l = step::accumulate(&model, &frames, &batch.b0, &batch.targets, micro).map_err(
-                |e| match e {
-                    Error::Diverged { loss, .. } => Error::Diverged {
-                        step: Some(pos.step),
-                        epoch: Some(pos.epoch),
-                        loss,
-                    },
-                    e => e,
-                },
-            )?;
-            sgd.step(lr);
-            let total_loss = l.total;
-            pos.step += 1;
-            pos.batch += 1;
-            log(serde_json::json!({
-                "kind": "train", "step": pos.step, "epoch": pos.epoch, "lr": lr,
-                "loss": total_loss,
-                "loss_class": l.class,
-                "loss_box": l.box_reg,
-                "loss_mask": l.mask,
-                "train_acc": l.acc,
-                "step_seconds": t0.elapsed().as_secs_f64(),
-            }))?;
-            bar.set_message(format!("loss {total_loss:.3}"));
-            bar.inc(1);
-            let stop = opts.stop_after.is_some_and(|s| pos.step >= s);
-            if stop || pos.step % opts.checkpoint_every.max(1) == 0 {
-                checkpoint::save(&last, &vs, Some(&sgd), &pos)?;
-            }
-            if stop {
-                finished = false;
-                break 'epochs;
-            }
-        }
-        let val = validate::validate(&model, &val_loader, device)?;
-        pos.epoch += 1;
-        pos.batch = 0;
-        let verdict = early.observe(&mut pos, val.score());
-        let improved = verdict.improved;
-        if improved {
-            checkpoint::save(&best, &vs, None, &pos)?;
-            best_val = Some(val);
-        }
-        stopped_early = verdict.stop && pos.epoch < epochs;
-        log(serde_json::json!({
-            "kind": "val", "epoch": pos.epoch, "step": pos.step,
-            "class_acc": val.class_acc, "box_iou": val.box_iou, "mask_iou": val.mask_iou,
-            "score": val.score(), "best": improved,
-            "baseline_class_acc": baseline.class_acc, "baseline_box_iou": baseline.box_iou,
-            "baseline_mask_iou": baseline.mask_iou,
-        }))?;
-        tracing::info!(
-            epoch = pos.epoch,
-            acc = val.class_acc,
-            box_iou = val.box_iou,
-            mask_iou = val.mask_iou,
-            "validation"
-        );
-        checkpoint::save(&last, &vs, Some(&sgd), &pos)?;
-        if stopped_early {
-            tracing::info!(
-                epoch = pos.epoch,
-                best_epoch = pos.best_epoch,
-                "early stop: no better validation score in {} epochs",
-                stage_cfg.patience.unwrap_or(0)
-            );
-        }
-    }
-    bar.finish_and_clear();
-    if best_val.is_none() && pos.best_epoch > 0 && best.is_file() {
-        // The best epoch was before a resume: score its checkpoint again.
-        let vs_best = nn::VarStore::new(device);
-        let m = TemporalMaskRcnn::new(&vs_best, &cfg)?;
-        checkpoint::load(&best, &vs_best, None)?;
-        best_val = Some(validate::validate(&m, &val_loader, device)?);
-    }
+    let fitted = learner::fit(&mut task, run, resume, &schedule)?;
     Ok(TrainReport {
         run_dir: opts.out.clone(),
         stage: opts.stage,
         paths: opts.paths.clone(),
-        epochs: pos.epoch,
-        steps: pos.step,
-        finished,
-        stopped_early,
-        best_epoch: pos.best_epoch,
-        val: best_val,
-        baseline,
-        train_episodes: train_loader.index().episodes.len(),
-        val_episodes: val_loader.index().episodes.len(),
+        epochs: fitted.pos.epoch,
+        steps: fitted.pos.step,
+        finished: fitted.finished,
+        stopped_early: fitted.stopped_early,
+        best_epoch: fitted.pos.best_epoch,
+        val: fitted.best,
+        baseline: task.baseline,
+        train_episodes: task.train.index().episodes.len(),
+        val_episodes: task.val.index().episodes.len(),
         seconds: started.elapsed().as_secs_f64(),
     })
-}
-
-/// A progress bar with ETA on stderr (hidden when `show` is false).
-pub(crate) fn progress_bar(show: bool, total: u64, done: u64) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:30}] {pos}/{len} steps  ETA {eta}  {msg}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar.set_position(done);
-    bar
 }

@@ -9,6 +9,7 @@ use crate::model::{CLASSES, Prediction, TemporalMaskRcnn};
 use evr_core::bbox::PixelBox;
 use evr_core::canvas::Canvas;
 use evr_core::mask::Mask;
+use evr_core::score::{Amodal, score_amodal};
 use serde::Serialize;
 use tch::{Device, Kind, Tensor};
 
@@ -52,11 +53,15 @@ impl MetricSums {
 
     /// Adds the prediction for row `i` of `batch`, scored against frame 0's ground truth.
     pub fn add_row(&mut self, p: &RowPrediction, batch: &Batch, gt_class: i64, i: usize) {
-        self.add(
-            p.class as i64 == gt_class,
-            p.amodal_box.iou(&batch.amodal_boxes[i]),
-            p.amodal_mask.iou(&batch.amodal_masks[i]),
+        let s = score_amodal(
+            p.amodal(),
+            Amodal {
+                class: usize::try_from(gt_class).unwrap_or(usize::MAX),
+                amodal_box: &batch.amodal_boxes[i],
+                amodal_mask: &batch.amodal_masks[i],
+            },
         );
+        self.add(s.correct, s.box_iou, s.mask_iou);
     }
 
     /// The means (zeros when nothing was added).
@@ -82,6 +87,17 @@ pub struct RowPrediction {
     pub amodal_box: PixelBox,
     /// Amodal mask (probabilities ≥ 0.5) on the canvas.
     pub amodal_mask: Mask,
+}
+
+impl RowPrediction {
+    /// The prediction as the shared scoring takes it.
+    pub fn amodal(&self) -> Amodal<'_> {
+        Amodal {
+            class: self.class,
+            amodal_box: &self.amodal_box,
+            amodal_mask: &self.amodal_mask,
+        }
+    }
 }
 
 /// A step's prediction per batch row: the box scaled to the canvas's image and the mask pasted
@@ -171,13 +187,15 @@ pub fn copy_baselines(loader: &Loader, majority: usize) -> Result<ValMetrics> {
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
         let gt_class = Vec::<i64>::try_from(&batch.targets.class)?;
-        for (i, gt) in gt_class.iter().enumerate() {
+        for (i, &gt) in gt_class.iter().enumerate() {
             let b0 = batch.b0_image[i];
-            sums.add(
-                majority as i64 == *gt,
-                b0.iou(&batch.amodal_boxes[i]),
-                canvas.filled_box(&b0).iou(&batch.amodal_masks[i]),
-            );
+            let copy = RowPrediction {
+                class_probs: Vec::new(),
+                class: majority,
+                amodal_box: b0,
+                amodal_mask: canvas.filled_box(&b0),
+            };
+            sums.add_row(&copy, &batch, gt, i);
         }
     }
     Ok(sums.mean())
