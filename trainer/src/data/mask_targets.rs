@@ -1,7 +1,7 @@
-//! The loader's mask targets: [`heads::crop_mask_targets`] for u8 canvas masks, without turning
+//! The loader's mask targets: [`masks::crop_mask_targets`] for u8 canvas masks, without turning
 //! whole canvases into floats. At paper size a batch's canvases are 27 MB of floats, and
 //! converting and copying them was most of the loader's work after decoding.
-use crate::model::heads::{self, crop_mask_targets_roi};
+use crate::model::masks::{self, crop_mask_targets_roi};
 use crate::{Error, Result};
 use evr_core::canvas::Canvas;
 use evr_core::mask::Mask;
@@ -12,7 +12,7 @@ use tch::{IndexOp, Kind, Tensor};
 const MARGIN: f64 = 2.0;
 
 /// Crops mask targets through one reused float canvas, bit for bit as
-/// [`heads::crop_mask_targets`] on the stacked float masks: RoIAlign only reads the pixels
+/// [`masks::crop_mask_targets`] on the stacked float masks: RoIAlign only reads the pixels
 /// around a box's samples, so only those are converted, and every other value of the canvas
 /// is never read.
 pub struct MaskTargets {
@@ -45,8 +45,8 @@ impl MaskTargets {
             )));
         }
         let k = masks.len() as i64;
-        heads::check_boxes("mask targets", boxes, k)?;
-        let on_canvas = heads::boxes_on_canvas(boxes, c);
+        masks::check_boxes("mask targets", boxes, k)?;
+        let on_canvas = masks::boxes_on_canvas(boxes, c);
         let host = Vec::<f64>::try_from(on_canvas.to_kind(Kind::Double).reshape([-1]))?;
         let roi = crop_mask_targets_roi(self.size);
         let mut out = Vec::with_capacity(masks.len());
@@ -73,7 +73,7 @@ impl MaskTargets {
                 (Kind::Float, tch::Device::Cpu),
             ));
         }
-        Ok(heads::binarise_targets(&Tensor::cat(&out, 0)))
+        Ok(masks::binarise_targets(&Tensor::cat(&out, 0)))
     }
 }
 
@@ -89,7 +89,7 @@ fn span(lo: f64, hi: f64, len: u32) -> (usize, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::heads::crop_mask_targets;
+    use crate::model::masks::crop_mask_targets;
 
     /// A blobby random mask: filled ellipses and a few isolated pixels, so the targets have
     /// edges at every angle and values exactly at the 0.5 threshold.

@@ -7,20 +7,23 @@
 //! exclusive ends, and may leave the image.
 
 pub mod backbone;
+pub mod box_coder;
 pub mod config;
 pub mod conv_gru;
 pub mod heads;
 pub mod loss;
+pub mod masks;
 pub mod pool;
 pub mod roi;
 
 use crate::{Error, Result};
 use backbone::{LoadReport, ResNetC4};
+use box_coder::BoxCoder;
 use config::{InputConfig, ModelConfig};
 use conv_gru::ConvGru;
 use evr_core::canvas::Canvas;
 use evr_core::categories::Category;
-use heads::{BoxCoder, Res5Head, select_class};
+use heads::{Res5Head, select_class};
 use loss::{HeadOutputs, Losses};
 use roi::RoiAlign;
 use std::path::Path;
@@ -39,7 +42,7 @@ pub struct Targets {
     pub class: Tensor,
     /// Amodal box [B,4] in input pixel coordinates (may leave the image).
     pub amodal_box: Tensor,
-    /// Amodal mask cropped to the amodal box [B,M,M] in {0,1} ([`heads::crop_mask_targets`]).
+    /// Amodal mask cropped to the amodal box [B,M,M] in {0,1} ([`masks::crop_mask_targets`]).
     pub mask: Tensor,
 }
 
@@ -80,7 +83,7 @@ pub struct Prediction {
     /// Amodal box [B,4] in input pixel coordinates (of the predicted class's regressor).
     pub amodal_box: Tensor,
     /// Amodal mask probabilities [B,M,M] in `amodal_box` coordinates (predicted class's
-    /// channel); [`heads::paste_masks`] puts them on the canvas.
+    /// channel); [`masks::paste_masks`] puts them on the canvas.
     pub mask_probs: Tensor,
 }
 
@@ -103,7 +106,7 @@ impl Prediction {
             .to_device(self.amodal_box.device())
             .view([1, 4]);
         let amodal_box = self.amodal_box.to_kind(Kind::Float) * scale;
-        let mask_probs = heads::paste_masks(&self.mask_probs, &amodal_box, canvas)?;
+        let mask_probs = masks::paste_masks(&self.mask_probs, &amodal_box, canvas)?;
         Ok(CanvasPrediction {
             amodal_box,
             mask_probs,
@@ -429,9 +432,9 @@ mod tests {
             ];
             b0s.extend_from_slice(&vis);
             amodals.extend_from_slice(&a);
-            let m = heads::tests_support::ellipse(&canvas, a);
+            let m = masks::tests_support::ellipse(&canvas, a);
             let bt = Tensor::from_slice(&a).view([1, 4]);
-            masks.push(heads::crop_mask_targets(&m, &bt, &canvas, cfg.mask.size).unwrap());
+            masks.push(masks::crop_mask_targets(&m, &bt, &canvas, cfg.mask.size).unwrap());
         }
         let frames = Tensor::from_slice(&frames).view([n as i64, steps, 3, h as i64, w as i64]);
         let b0 = Tensor::from_slice(&b0s).view([n as i64, 4]);
