@@ -18,7 +18,7 @@ use evr_core::profile::Split;
 use evr_core::run::RunDir;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{MANIFEST_FILE, Manifest};
-use evr_evaluator::protocol::{RowName, RowPaths, TrainRun};
+use evr_evaluator::protocol::{RowName, TrainRun};
 use evr_evaluator::run::{RunFile, RunRow, write_run};
 use evr_generator::render::RendererOptions;
 use evr_trainer::data::Paths;
@@ -41,8 +41,8 @@ pub struct PipelineOptions {
     pub manifests: PathBuf,
     /// Threads for libtorch, decoding and rendering.
     pub threads: usize,
-    /// `cpu` or `cuda`.
-    pub device: String,
+    /// `cpu`, `cuda` or `cuda:N`.
+    pub device: evr_trainer::device::DeviceSpec,
     /// Adapter selection.
     pub renderer: RendererOptions,
     /// Training seeds per perception model (None: the model config's `training.seeds`).
@@ -258,14 +258,14 @@ impl Run<'_> {
             };
             hows.push(train_step(&TrainOptions {
                 stage,
-                paths: run.paths().name().into(),
+                paths: run.paths(),
                 data: train_dir,
                 val_data: val_dir,
                 config: o.model_config(),
                 out: o.seed_run(run, &self.seeds, k),
                 from,
                 weights: None,
-                device: o.device.clone(),
+                device: o.device,
                 threads: o.threads,
                 seed: self.seeds.seed(k),
                 epochs: None,
@@ -299,7 +299,7 @@ impl Run<'_> {
                 data: o.out.clone(),
                 config: o.policy_config(),
                 out: policy_dir,
-                device: o.device.clone(),
+                device: o.device,
                 threads: o.threads,
                 workers: o.threads.max(1),
                 backend: o.renderer.backend.name().into(),
@@ -335,7 +335,7 @@ impl Run<'_> {
                     data: o.out.clone(),
                     split,
                     out: dir.clone(),
-                    device: o.device.clone(),
+                    device: o.device,
                     threads: o.threads,
                     workers: o.threads.max(1),
                     renderer: o.renderer.clone(),
@@ -361,11 +361,11 @@ impl Run<'_> {
         let mut rows = Vec::new();
         let mut predicted = 0;
         for row in RowName::ALL {
-            let (paths, dir) = match row.test_paths() {
-                RowPaths::Passive => (Paths::Passive, data),
-                RowPaths::Shortest => (Paths::Shortest, data),
-                RowPaths::Random => (Paths::Random, data),
-                RowPaths::Active => (Paths::Active, &test_roll),
+            let paths = row.test_paths();
+            let dir = if paths == Paths::Active {
+                &test_roll
+            } else {
+                data
             };
             let replicate = row.replicated();
             let name = stem(Split::Test, paths, replicate);
@@ -382,7 +382,7 @@ impl Run<'_> {
                         paths,
                         replicate_first: replicate,
                         out,
-                        device: o.device.clone(),
+                        device: o.device,
                         threads: o.threads,
                         batch: 8,
                         instances: None,

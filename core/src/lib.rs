@@ -13,6 +13,7 @@
 //!   verifier).
 //! - [`run`]: a training run's directory and its metrics log (written by the trainer, read by
 //!   `evr reproduce` and the evaluator's curves).
+//! - [`view`]: which episodes (passive, shortest, random, active paths) and frames a model reads.
 //! - [`progress`]: the progress-report trait long library calls take.
 
 pub mod actions;
@@ -29,6 +30,7 @@ pub mod rng;
 pub mod run;
 pub mod score;
 pub mod shards;
+pub mod view;
 
 pub use error::{Error, Result};
 

@@ -9,53 +9,9 @@ use crate::predictions::{ScoredStep, SplitTruth};
 use evr_core::categories::Category;
 use evr_core::profile::Split;
 use evr_core::shards::{Difficulty, PathKind, PredictionRecord};
+use evr_core::view::Paths;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-
-/// The moving paths a perception model is trained or tested on, named as `--paths` names
-/// them (`evr train`, `evr predict`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum RowPaths {
-    /// Frame 0 of each instance only (taken from its shortest-path episode).
-    Passive,
-    /// The shortest-path episodes.
-    Shortest,
-    /// The random-path episodes (all of each instance).
-    Random,
-    /// The learned policy's episodes (a rollout directory).
-    Active,
-}
-
-impl RowPaths {
-    /// Name as on the command line: `passive`, `shortest`, `random`, `active`.
-    pub fn name(self) -> &'static str {
-        match self {
-            RowPaths::Passive => "passive",
-            RowPaths::Shortest => "shortest",
-            RowPaths::Random => "random",
-            RowPaths::Active => "active",
-        }
-    }
-
-    /// The paths as the paper writes them: `Passive`, `ShortestPath`, ….
-    pub fn paper(self) -> &'static str {
-        match self {
-            RowPaths::Passive => "Passive",
-            RowPaths::Shortest => "ShortestPath",
-            RowPaths::Random => "RandomPath",
-            RowPaths::Active => "ActivePath",
-        }
-    }
-
-    /// The stored path kind whose episodes these are.
-    pub fn kind(self) -> PathKind {
-        match self {
-            RowPaths::Passive | RowPaths::Shortest => PathKind::Shortest,
-            RowPaths::Random => PathKind::Random,
-            RowPaths::Active => PathKind::Active,
-        }
-    }
-}
 
 /// The trained perception model a row tests: one of `evr reproduce`'s training runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -79,11 +35,11 @@ impl TrainRun {
     }
 
     /// The paths the run trains on.
-    pub fn paths(self) -> RowPaths {
+    pub fn paths(self) -> Paths {
         match self {
-            TrainRun::Pp => RowPaths::Passive,
-            TrainRun::Sp => RowPaths::Shortest,
-            TrainRun::Ap => RowPaths::Active,
+            TrainRun::Pp => Paths::Passive,
+            TrainRun::Sp => Paths::Shortest,
+            TrainRun::Ap => Paths::Active,
         }
     }
 }
@@ -97,7 +53,7 @@ pub struct RowDef {
     /// The trained model.
     pub train: TrainRun,
     /// The test paths the model is run on.
-    pub test: RowPaths,
+    pub test: Paths,
     /// Whether frame 0 is replicated along the test path (the PP* view).
     pub replicated: bool,
     /// The predictions folder `evr reproduce` writes (`predictions/<dir>/`).
@@ -141,7 +97,7 @@ impl RowName {
 
     /// The row's definition; every other property of a row derives from it.
     pub fn def(self) -> RowDef {
-        use RowPaths::{Active, Passive, Random, Shortest};
+        use Paths::{Active, Passive, Random, Shortest};
         use TrainRun::{Ap, Pp, Sp};
         let (name, train, test, replicated, predictions_dir) = match self {
             RowName::PpPp => ("PP/PP", Pp, Passive, false, "pp-pp"),
@@ -183,7 +139,7 @@ impl RowName {
     }
 
     /// The test paths the row's model is run on.
-    pub fn test_paths(self) -> RowPaths {
+    pub fn test_paths(self) -> Paths {
         self.def().test
     }
 
@@ -219,12 +175,12 @@ impl RowName {
     /// A passive test without replication sees one frame: only step 0 exists, and it is the
     /// row's prediction at every step (an agent that does not move learns nothing more).
     pub fn single_frame(self) -> bool {
-        self.test_paths() == RowPaths::Passive && !self.replicated()
+        self.test_paths() == Paths::Passive && !self.replicated()
     }
 
     /// Whether the agent moves at test time (the paper's lower block of rows).
     pub fn moves(self) -> bool {
-        self.test_paths() != RowPaths::Passive && !self.replicated()
+        self.test_paths() != Paths::Passive && !self.replicated()
     }
 }
 

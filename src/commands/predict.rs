@@ -29,7 +29,7 @@ pub struct Args {
     pub out: PathBuf,
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
-    pub device: String,
+    pub device: evr_trainer::device::DeviceSpec,
     /// libtorch and decoding threads (0: libtorch's default).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,

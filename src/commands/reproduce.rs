@@ -22,7 +22,7 @@ pub struct Args {
     workers: Option<usize>,
     /// cpu, cuda or cuda:N for the models.
     #[arg(long, default_value = "cpu")]
-    device: String,
+    device: evr_trainer::device::DeviceSpec,
     /// Training seeds per perception model (PP, SP, AP), from the manifest's seed up; Table 1
     /// is the seed-averaged model with the seed spread beside it (default: the model config's
     /// `training.seeds`).
@@ -44,7 +44,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         out: a.out.clone(),
         manifests: manifests.to_path_buf(),
         threads,
-        device: a.device.clone(),
+        device: a.device,
         renderer: a.render.options()?,
         seeds: a.seeds.map(usize::from),
     };

@@ -25,7 +25,7 @@ pub struct Args {
     pub instances: Option<usize>,
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
-    pub device: String,
+    pub device: evr_trainer::device::DeviceSpec,
     /// libtorch threads (0: libtorch's default).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,

@@ -1,8 +1,11 @@
 //! `evr train`: perception stages 1 and 3 (Temporal Mask R-CNN from the shards) and stage 2
 //! (the policy, REINFORCE against the live renderer). Ends with one JSON line on stdout: run
 //! dir, best epoch or update, val metrics or rewards with their references, seconds.
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use evr_core::run::RunDir;
+use evr_trainer::TrainStage;
+use evr_trainer::data::Paths;
+use evr_trainer::device::DeviceSpec;
 use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
 use evr_trainer::train::{self, Stage, TrainOptions};
 use std::io::IsTerminal;
@@ -13,11 +16,11 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// 1: perception on passive or shortest paths; 2: the policy (needs --perception);
     /// 3: perception fine-tuning on active paths.
-    #[arg(long, default_value_t = 1)]
-    pub stage: u8,
+    #[arg(long, value_enum, default_value = "1")]
+    pub stage: TrainStage,
     /// Which episodes: passive (frame 0 only), shortest, random or active.
-    #[arg(long, default_value = "shortest")]
-    pub paths: String,
+    #[arg(long, value_enum, default_value = "shortest")]
+    pub paths: Paths,
     /// Dataset directory (or, for stage 3, the rollout directory of the train split).
     #[arg(long)]
     pub data: Option<PathBuf>,
@@ -55,7 +58,7 @@ pub struct Args {
     pub resume: Option<PathBuf>,
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
-    pub device: String,
+    pub device: DeviceSpec,
     /// libtorch and decoding threads (0: libtorch's default).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -99,7 +102,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         Some(s) => s,
         None => train::dataset_seed(&data)?,
     };
-    if a.stage == 2 {
+    let Some(stage) = Stage::of(a.stage) else {
         let Some(perception) = a.perception.clone() else {
             bail!("--stage 2 needs --perception RUN (a stage-1 run directory or checkpoint)");
         };
@@ -111,7 +114,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
                 .clone()
                 .unwrap_or_else(|| manifests.join("policies").join("ci.json")),
             out,
-            device: a.device.clone(),
+            device: a.device,
             threads: a.threads,
             workers: a.workers,
             backend: a.render.backend.clone(),
@@ -124,12 +127,10 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
             stop_after: a.stop_after,
         };
         return finish_policy(reinforce::train(&opts, progress)?);
-    }
-    let stage = Stage::from_number(a.stage)
-        .with_context(|| format!("--stage {}: want 1, 2 or 3", a.stage))?;
+    };
     let opts = TrainOptions {
         stage,
-        paths: a.paths.clone(),
+        paths: a.paths,
         val_data: a.val_data.clone().unwrap_or_else(|| data.clone()),
         data,
         config: a
@@ -139,7 +140,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         out,
         from: a.from.clone(),
         weights: a.weights.clone(),
-        device: a.device.clone(),
+        device: a.device,
         threads: a.threads,
         seed,
         epochs: a.epochs,

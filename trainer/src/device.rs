@@ -112,3 +112,95 @@ mod tests {
         assert_eq!(tch::get_num_threads(), before);
     }
 }
+
+/// A device as `--device` and `run.json` name it: `cpu`, `cuda` or `cuda:N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum DeviceSpec {
+    /// The CPU.
+    #[default]
+    Cpu,
+    /// A CUDA device (`None`: `cuda`, the first).
+    Cuda(Option<usize>),
+}
+
+impl std::str::FromStr for DeviceSpec {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<DeviceSpec, String> {
+        match s {
+            "cpu" => Ok(DeviceSpec::Cpu),
+            "cuda" => Ok(DeviceSpec::Cuda(None)),
+            _ => s
+                .strip_prefix("cuda:")
+                .and_then(|n| n.parse().ok())
+                .map(|n| DeviceSpec::Cuda(Some(n)))
+                .ok_or_else(|| format!("`{s}`: want cpu, cuda or cuda:N")),
+        }
+    }
+}
+
+impl std::fmt::Display for DeviceSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DeviceSpec::Cpu => f.write_str("cpu"),
+            DeviceSpec::Cuda(None) => f.write_str("cuda"),
+            DeviceSpec::Cuda(Some(n)) => write!(f, "cuda:{n}"),
+        }
+    }
+}
+
+impl TryFrom<String> for DeviceSpec {
+    type Error = String;
+
+    fn try_from(s: String) -> std::result::Result<DeviceSpec, String> {
+        s.parse()
+    }
+}
+
+impl From<DeviceSpec> for String {
+    fn from(d: DeviceSpec) -> String {
+        d.to_string()
+    }
+}
+
+impl DeviceSpec {
+    /// The libtorch device; a CUDA device must exist in this libtorch.
+    pub fn device(self) -> crate::Result<Device> {
+        let n = match self {
+            DeviceSpec::Cpu => return Ok(Device::Cpu),
+            DeviceSpec::Cuda(n) => n.unwrap_or(0),
+        };
+        if tch::Cuda::is_available() && n < tch::Cuda::device_count() as usize {
+            Ok(Device::Cuda(n))
+        } else {
+            Err(crate::Error::Device {
+                name: self.to_string(),
+                message: format!(
+                    "this libtorch sees no such CUDA device (it is {})",
+                    describe()
+                ),
+            })
+        }
+    }
+}
+
+#[cfg(test)]
+mod spec_tests {
+    use super::*;
+
+    #[test]
+    fn device_names_round_trip_and_bad_ones_are_named() {
+        for s in ["cpu", "cuda", "cuda:1"] {
+            let d: DeviceSpec = s.parse().unwrap();
+            assert_eq!(d.to_string(), s);
+            let json = serde_json::to_string(&d).unwrap();
+            assert_eq!(json, format!("\"{s}\""));
+            assert_eq!(serde_json::from_str::<DeviceSpec>(&json).unwrap(), d);
+        }
+        let e = "gpu".parse::<DeviceSpec>().unwrap_err();
+        assert!(e.contains("`gpu`") && e.contains("cuda:N"), "{e}");
+        assert!(serde_json::from_str::<DeviceSpec>("\"cuda:x\"").is_err());
+        assert_eq!(DeviceSpec::Cpu.device().unwrap(), Device::Cpu);
+    }
+}

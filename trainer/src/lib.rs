@@ -11,6 +11,20 @@ pub mod policy;
 pub mod predict;
 pub mod train;
 
+/// A training stage as `evr train --stage` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrainStage {
+    /// Perception on passive or shortest paths.
+    #[value(name = "1")]
+    One,
+    /// The policy (REINFORCE against the live renderer).
+    #[value(name = "2")]
+    Two,
+    /// Perception fine-tuning on the policy's active paths.
+    #[value(name = "3")]
+    Three,
+}
+
 /// Errors of the trainer crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {

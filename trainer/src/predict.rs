@@ -3,10 +3,11 @@
 //! the same stem naming the model (checkpoint sha256), the data and the view.
 use crate::Result;
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
+use crate::device::DeviceSpec;
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
+use crate::train::checkpoint;
 use crate::train::validate::{MetricSums, ValMetrics, rows_on_canvas};
-use crate::train::{checkpoint, parse_device};
 use evr_core::profile::Split;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{FileEntry, PredictionRecord, ShardWriter, WriterOptions};
@@ -30,8 +31,8 @@ pub struct PredictOptions {
     pub replicate_first: bool,
     /// Output directory.
     pub out: PathBuf,
-    /// `cpu` or `cuda`.
-    pub device: String,
+    /// `cpu`, `cuda` or `cuda:N`.
+    pub device: DeviceSpec,
     /// Threads (libtorch and decoding).
     pub threads: usize,
     /// Episodes per batch.
@@ -96,7 +97,7 @@ pub fn stem(split: Split, paths: Paths, replicated: bool) -> String {
 /// Predicts every episode of the view and writes the table.
 pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     let started = Instant::now();
-    let device = parse_device(&opts.device)?;
+    let device = opts.device.device()?;
     if opts.threads > 0 {
         tch::set_num_threads(opts.threads as i32);
     }

@@ -13,11 +13,11 @@ use super::env::{EnvOptions, VecEnv};
 use super::net::PolicyNet;
 use super::{Chooser, Played, play, shortest_actions};
 use crate::data::read_instances;
+use crate::device::DeviceSpec;
 use crate::learner::{self, Schedule, Task};
 use crate::predict::load_model;
 use crate::train::checkpoint::{self, OptimizerState, Position};
 use crate::train::early_stop::EarlyStop;
-use crate::train::parse_device;
 use crate::train::rmsprop::RmsProp;
 use crate::{Error, Result};
 use evr_core::actions::Action;
@@ -46,8 +46,8 @@ pub struct PolicyTrainOptions {
     pub config: PathBuf,
     /// Run directory.
     pub out: PathBuf,
-    /// `cpu` or `cuda`.
-    pub device: String,
+    /// `cpu`, `cuda` or `cuda:N`.
+    pub device: DeviceSpec,
     /// libtorch intra-op threads (0: libtorch's default).
     pub threads: usize,
     /// Render workers, each with its own device.
@@ -583,7 +583,7 @@ fn fit(
     progress: bool,
 ) -> Result<PolicyTrainReport> {
     let started = Instant::now();
-    let device = parse_device(&opts.device)?;
+    let device = opts.device.device()?;
     if opts.threads > 0 {
         tch::set_num_threads(opts.threads as i32);
     }

@@ -9,7 +9,7 @@
 use super::reinforce::{build_env, load_policy};
 use super::{Chooser, play};
 use crate::data::read_instances;
-use crate::train::parse_device;
+use crate::device::DeviceSpec;
 use crate::{Error, Result};
 use evr_core::profile::Split;
 use evr_core::shards::manifest::sha256_file;
@@ -36,8 +36,8 @@ pub struct RolloutOptions {
     pub split: Split,
     /// Output directory.
     pub out: PathBuf,
-    /// `cpu` or `cuda`.
-    pub device: String,
+    /// `cpu`, `cuda` or `cuda:N`.
+    pub device: DeviceSpec,
     /// libtorch threads (0: default).
     pub threads: usize,
     /// Render workers.
@@ -77,7 +77,7 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
 /// Rolls out the policy on every instance of the split.
 pub fn rollout(o: &RolloutOptions) -> Result<RolloutReport> {
     let started = Instant::now();
-    let device = parse_device(&o.device)?;
+    let device = o.device.device()?;
     if o.threads > 0 {
         tch::set_num_threads(o.threads as i32);
     }

@@ -15,6 +15,7 @@ pub mod step;
 pub mod validate;
 
 use crate::data::{Batches, EpisodeIndex, Loader, LoaderConfig, Paths, View};
+use crate::device::DeviceSpec;
 use crate::learner::{self, Schedule, Task};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::{ModelConfig, StageConfig};
@@ -40,12 +41,12 @@ pub enum Stage {
 }
 
 impl Stage {
-    /// Stage from its number (1 or 3; stage 2 is the policy's).
-    pub fn from_number(n: u8) -> Option<Stage> {
-        match n {
-            1 => Some(Stage::One),
-            3 => Some(Stage::Three),
-            _ => None,
+    /// The perception stage `--stage` names (None for stage 2, the policy's).
+    pub fn of(stage: crate::TrainStage) -> Option<Stage> {
+        match stage {
+            crate::TrainStage::One => Some(Stage::One),
+            crate::TrainStage::Two => None,
+            crate::TrainStage::Three => Some(Stage::Three),
         }
     }
 
@@ -65,7 +66,7 @@ pub struct TrainOptions {
     /// Stage 1 or 3.
     pub stage: Stage,
     /// Which episodes to train on (`passive`, `shortest`, `random`, `active`).
-    pub paths: String,
+    pub paths: Paths,
     /// Dataset (or rollout) directory with the training split.
     pub data: PathBuf,
     /// Directory with the validation split (the dataset, or a rollout directory of val).
@@ -79,8 +80,8 @@ pub struct TrainOptions {
     pub from: Option<PathBuf>,
     /// Stage 1: a torchvision-named ResNet safetensors file for the backbone.
     pub weights: Option<PathBuf>,
-    /// `cpu` or `cuda`.
-    pub device: String,
+    /// `cpu`, `cuda` or `cuda:N`.
+    pub device: DeviceSpec,
     /// libtorch intra-op threads and frame-decoding threads.
     pub threads: usize,
     /// Seed of the initialisation and the batch order.
@@ -105,7 +106,7 @@ pub struct TrainReport {
     /// Stage 1 or 3.
     pub stage: Stage,
     /// Training paths.
-    pub paths: String,
+    pub paths: Paths,
     /// Epochs trained.
     pub epochs: u64,
     /// Optimiser steps in all.
@@ -131,29 +132,12 @@ pub struct TrainReport {
 
 /// `cpu`, `cuda` or `cuda:N` → a device; CUDA must be available.
 pub fn parse_device(s: &str) -> Result<Device> {
-    match s {
-        "cpu" => Ok(Device::Cpu),
-        "cuda" | "cuda:0" if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
-        _ => match s
-            .strip_prefix("cuda:")
-            .and_then(|n| n.parse::<usize>().ok())
-        {
-            Some(n) if tch::Cuda::is_available() && n < tch::Cuda::device_count() as usize => {
-                Ok(Device::Cuda(n))
-            }
-            _ if s.starts_with("cuda") => Err(Error::Device {
-                name: s.into(),
-                message: format!(
-                    "this libtorch sees no such CUDA device (it is {})",
-                    crate::device::describe()
-                ),
-            }),
-            _ => Err(Error::Device {
-                name: s.into(),
-                message: "want cpu, cuda or cuda:N".into(),
-            }),
-        },
-    }
+    s.parse::<DeviceSpec>()
+        .map_err(|message| Error::Device {
+            name: s.into(),
+            message,
+        })?
+        .device()
 }
 
 /// Starts a run in `opts.out` (which must not hold one already).
@@ -361,11 +345,8 @@ fn fit(
     progress: bool,
 ) -> Result<TrainReport> {
     let started = Instant::now();
-    let device = parse_device(&opts.device)?;
-    let paths = Paths::from_name(&opts.paths).ok_or_else(|| Error::Options {
-        option: format!("--paths {}", opts.paths),
-        message: "want passive, shortest, random or active".into(),
-    })?;
+    let device = opts.device.device()?;
+    let paths = opts.paths;
     if opts.threads > 0 {
         tch::set_num_threads(opts.threads as i32);
     }
@@ -442,7 +423,7 @@ fn fit(
     Ok(TrainReport {
         run_dir: opts.out.clone(),
         stage: opts.stage,
-        paths: opts.paths.clone(),
+        paths: opts.paths,
         epochs: fitted.pos.epoch,
         steps: fitted.pos.step,
         finished: fitted.finished,
