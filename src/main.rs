@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 mod commands;
 mod pipeline;
+mod progress;
 
 const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("EVR_GIT_HASH"), ")");
 

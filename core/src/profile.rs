@@ -51,6 +51,18 @@ impl SplitConfig {
     pub fn total(&self) -> u32 {
         self.quota.values().sum()
     }
+    /// The split cut to its first `houses` houses (at least one, at most all) with every quota
+    /// scaled in proportion and rounded, so that a few houses keep the full split's mix.
+    pub fn first_houses(&self, houses: usize) -> SplitConfig {
+        let all = self.houses.max(1);
+        let n = houses.clamp(1, all);
+        let mut cut = self.clone();
+        cut.houses = n;
+        for q in cut.quota.values_mut() {
+            *q = ((*q as f64) * n as f64 / all as f64).round() as u32;
+        }
+        cut
+    }
 }
 
 /// Navigation grid settings.
@@ -400,6 +412,18 @@ mod tests {
             let p = Profile::resolve(&name, &manifests()).unwrap();
             assert_eq!(p.name, name);
         }
+    }
+
+    #[test]
+    fn first_houses_scales_the_quotas_in_proportion() {
+        let p = Profile::resolve("paper", &manifests()).unwrap();
+        let train = p.split(Split::Train);
+        let cut = train.first_houses(train.houses / 10);
+        assert_eq!(cut.houses, train.houses / 10);
+        let want = (train.total() as f64 / 10.0).round() as i64;
+        assert!((cut.total() as i64 - want).abs() <= cut.quota.len() as i64);
+        assert_eq!(train.first_houses(0).houses, 1);
+        assert_eq!(train.first_houses(usize::MAX), *train);
     }
 
     #[test]

@@ -92,6 +92,13 @@ pub struct GenerateOptions {
 
 use evr_core::progress::Progress;
 
+/// All cores of this machine: the default number of workers.
+pub fn all_cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
 /// What a run did.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct GenerateReport {

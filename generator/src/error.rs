@@ -14,6 +14,14 @@ pub enum Error {
     /// The renderer could not be set up or failed.
     #[error("render: {0}")]
     Render(String),
+    /// A command-line option names something that is not there or lacks what it needs.
+    #[error("{option}: {message}")]
+    Options {
+        /// The option (`--instance`).
+        option: String,
+        /// What is wrong, and what would do.
+        message: String,
+    },
 }
 
 /// Result with the generator's [`Error`].

@@ -6,7 +6,9 @@
 //! - [`nav`]: occupancy grid, collision-checked actions, shortest and random paths ([`geom`]).
 //! - [`world`]: a house with its navigation grid under a profile: goals, shortest and random
 //!   paths, collision-checked steps, T-step trajectories.
-//! - [`viz`]: top-down maps and glTF export for looking at a house.
+//! - [`viz`]: looking at houses: top-down maps, glTF export, a profile's house statistics and
+//!   (with `render`) a pose rendered to PNGs.
+//! - [`bench`]: the benchmarks of house synthesis, paths, rendering and generation.
 //!
 //! With the `render` feature (on by default):
 //! - [`render`]: the headless wgpu renderer (RGB, ids, depth, visible and amodal masks).
@@ -14,6 +16,7 @@
 //! - [`spawn`]: spawn sampling and the exact quota allocation.
 //! - [`dataset`]: `evr generate`: plans, episodes, shards, manifest.
 
+pub mod bench;
 #[cfg(feature = "render")]
 pub mod dataset;
 #[cfg(feature = "render")]

@@ -1,12 +1,10 @@
 //! `evr generate`: regenerate a profile's dataset into sharded Parquet (resumable, splittable).
 use super::render::RenderArgs;
-use anyhow::Result;
+pub use crate::progress::Bars;
+use anyhow::{Result, anyhow};
 use evr_core::profile::{HouseLists, Profile, Split};
-use evr_core::progress::Progress;
-use evr_generator::dataset::{self, GenerateOptions, GenerateReport, ShardSpec};
-use indicatif::ProgressBar;
+use evr_generator::dataset::{self, GenerateOptions, GenerateReport, ShardSpec, all_cores};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 /// Arguments of `evr generate`.
 #[derive(clap::Args)]
@@ -34,76 +32,38 @@ pub struct Args {
     pub render: RenderArgs,
 }
 
-/// indicatif bars for the library's progress reports.
-pub struct Bars(pub Mutex<Option<ProgressBar>>);
-
-impl Progress for Bars {
-    fn start(&self, what: &str, total: u64) {
-        if let Ok(mut b) = self.0.lock() {
-            *b = Some(super::houses::bar(total, what));
-        }
-    }
-    fn inc(&self, n: u64) {
-        if let Ok(b) = self.0.lock() {
-            if let Some(b) = b.as_ref() {
-                b.inc(n);
-            }
-        }
-    }
-    fn finish(&self) {
-        if let Ok(mut b) = self.0.lock() {
-            if let Some(b) = b.take() {
-                b.finish();
-            }
-        }
-    }
-}
-
 /// Runs the generation and returns its report.
 pub fn generate(a: &Args, manifests: &Path) -> Result<GenerateReport> {
     let profile = Profile::resolve(&a.profile, manifests)?;
     let lists = HouseLists::load(manifests)?;
-    let shard = a
-        .shard
-        .as_deref()
-        .map(ShardSpec::parse)
-        .transpose()?
-        .unwrap_or(ShardSpec::ALL);
+    let shard = a.shard.as_deref().map(ShardSpec::parse).transpose()?;
     let splits = match &a.splits {
         None => Split::ALL.to_vec(),
         Some(s) => s
             .split(',')
             .map(|x| {
-                Split::from_name(x.trim())
-                    .ok_or_else(|| anyhow::anyhow!("--splits: unknown split `{x}`"))
+                Split::from_name(x.trim()).ok_or_else(|| anyhow!("--splits: unknown split `{x}`"))
             })
             .collect::<Result<_>>()?,
     };
     let opts = GenerateOptions {
         out: a.out.clone(),
-        shard,
-        workers: a.workers.unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        }),
+        shard: shard.unwrap_or(ShardSpec::ALL),
+        workers: a.workers.unwrap_or_else(all_cores),
         renderer: a.render.options()?,
         splits,
         plan_only: a.plan_only,
     };
     let t = std::time::Instant::now();
-    let report = dataset::generate(&profile, &lists, &opts, &Bars(Mutex::new(None)))?;
+    let r = dataset::generate(&profile, &lists, &opts, &Bars::default())?;
+    let (mb, s) = (r.bytes as f64 / 1e6, t.elapsed().as_secs_f64());
+    let instances: u64 = r.instances.values().sum();
+    let out = a.out.display();
+    let (eps, frames, kept) = (r.episodes_written, r.frames_rendered, r.groups_kept);
     tracing::info!(
-        "{}: {} instances, {} episodes and {} frames written, {} groups kept, {:.1} MB, {:.1} s",
-        a.out.display(),
-        report.instances.values().sum::<u64>(),
-        report.episodes_written,
-        report.frames_rendered,
-        report.groups_kept,
-        report.bytes as f64 / 1e6,
-        t.elapsed().as_secs_f64()
+        "{out}: {instances} instances, {eps} episodes and {frames} frames written, {kept} groups kept, {mb:.1} MB, {s:.1} s"
     );
-    Ok(report)
+    Ok(r)
 }
 
 /// Runs the subcommand.

@@ -1,9 +1,9 @@
 //! `evr house`: look at one house — spec JSON, top-down map (optionally with a shortest path),
 //! glTF export.
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use evr_core::pose::Pose;
 use evr_core::profile::Profile;
-use evr_generator::viz::{TopDown, write_glb};
+use evr_generator::viz::look::{HouseFiles, summary, write_files};
 use evr_generator::world::World;
 use std::path::{Path, PathBuf};
 
@@ -39,43 +39,34 @@ pub struct Args {
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let profile = Profile::resolve(&a.profile, manifests)?;
     let world = World::generate(&profile, &a.id)?;
-    let (house, grid) = (&world.house, &world.grid);
-    let s = house.stats();
+    let s = summary(&world);
     println!(
         "{}: {} rooms, {} objects ({} clutter), {:.1} m² floor, {:.1} m² free for the agent",
-        house.id,
-        s.rooms,
-        house.objects.len(),
-        s.clutter,
-        s.floor_area_m2,
-        grid.free_area_m2()
+        s.id, s.rooms, s.objects, s.clutter, s.floor_area_m2, s.free_area_m2
     );
-    if let Some(p) = &a.json {
-        evr_core::error::write_atomic(p, house.to_json().as_bytes())?;
-    }
-    if let Some(p) = &a.gltf {
-        write_glb(house, p)?;
-    }
-    if let Some(p) = &a.topdown {
-        let mut td = TopDown::new(house, Some(grid), a.px_per_m);
-        if let (Some(from), Some(to)) = (&a.from, a.to) {
+    // The route is drawn on the map only, so without one `--from` is not read.
+    let route = match (&a.topdown, &a.from, a.to) {
+        (Some(_), Some(from), Some(to)) => {
             let start = Pose::parse(from)
                 .ok_or_else(|| anyhow!("--from: expected X,Z,YAW, got `{from}`"))?;
-            let actions = world
-                .shortest_path(start, to)
-                .with_context(|| format!("--to {to}"))?;
-            let poses = world.execute(start, &actions).poses;
-            td.path(&poses, [20, 60, 220]);
-            let names: Vec<&str> = actions.iter().map(|a| a.name()).collect();
-            println!(
-                "shortest path ({} actions): {}",
-                actions.len(),
-                names.join(" ")
-            );
+            Some((start, to))
         }
-        td.image()
-            .save(p)
-            .with_context(|| format!("writing {}", p.display()))?;
+        _ => None,
+    };
+    let files = HouseFiles {
+        json: a.json,
+        gltf: a.gltf,
+        topdown: a.topdown,
+        px_per_m: a.px_per_m,
+        route,
+    };
+    if let Some(actions) = write_files(&world, &files)?.shortest_path {
+        let names: Vec<&str> = actions.iter().map(|a| a.name()).collect();
+        println!(
+            "shortest path ({} actions): {}",
+            actions.len(),
+            names.join(" ")
+        );
     }
     Ok(())
 }

@@ -1,6 +1,9 @@
 //! `evr bench loader`, `env` and `train`: how fast the shard loader feeds the perception model,
 //! what it costs a real training run, the stage-2 environment, and (`train`) the time and memory
-//! of an optimiser step per micro-batch with the plan that fits a memory budget.
+//! of an optimiser step per micro-batch with the plan that fits a memory budget (measured in
+//! fresh processes, [`fresh`]); [`peer`] is the loader's Python peer.
+pub mod fresh;
+pub mod peer;
 pub mod train;
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::model::TemporalMaskRcnn;

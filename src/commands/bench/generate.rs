@@ -1,0 +1,41 @@
+//! `evr bench generate`: end-to-end generation of a few houses, projected to the profile.
+use crate::commands::RenderArgs;
+use crate::progress::Bars;
+use anyhow::Result;
+use evr_core::profile::{HouseLists, Profile};
+use evr_generator::bench::generate::{GenerateBenchOptions, generate_bench};
+use serde_json::to_value as json;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `evr bench generate`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Profile (name or path).
+    #[arg(long, default_value = "paper")]
+    profile: String,
+    /// Houses to generate.
+    #[arg(long, default_value_t = 20)]
+    houses: usize,
+    /// Scratch output folder (emptied first).
+    #[arg(long, default_value = "/tmp/evr-bench-generate")]
+    out: PathBuf,
+    /// Worker threads.
+    #[arg(long)]
+    workers: Option<usize>,
+    #[command(flatten)]
+    render: RenderArgs,
+}
+
+/// Runs the subcommand.
+pub fn run(a: Args, manifests: &Path) -> Result<()> {
+    let full = Profile::resolve(&a.profile, manifests)?;
+    let lists = HouseLists::load(manifests)?;
+    let o = GenerateBenchOptions {
+        houses: a.houses,
+        out: a.out,
+        workers: a.workers,
+        renderer: a.render.options()?,
+    };
+    let r = generate_bench(&full, &lists, &o, &Bars::default())?;
+    super::print("generate", json(&r)?, &[])
+}

@@ -1,0 +1,72 @@
+//! `evr bench …`: benchmarks whose last output line is one JSON object. Each subcommand (one
+//! module here) parses its flags, calls its benchmark in the generator or the trainer and
+//! prints the report.
+mod codec;
+mod data;
+mod env;
+mod generate;
+mod houses;
+mod loader;
+mod render;
+mod train;
+
+use anyhow::Result;
+use serde_json::Value;
+use std::path::Path;
+
+/// Arguments of `evr bench`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(clap::Subcommand)]
+enum What {
+    /// Synthesise every house of a profile with its navigation grid, then time shortest-path
+    /// queries from spawn-like poses (3–6 m from a target, facing it).
+    Houses(houses::Args),
+    /// RGB frame codecs (JPEG encoders, PNG, decoders) on a textured test frame.
+    Codec(codec::Args),
+    /// End-to-end generation (spawns, renders, JPEG, RLE, Parquet) of the first N train houses
+    /// of a profile with proportional quotas, projected to the whole profile.
+    Generate(generate::Args),
+    /// The perception loader: decoded frames/s and episodes/s, training steps on preloaded
+    /// batches against steps through the loader, and pyarrow + Pillow on the same shards.
+    Loader(loader::Args),
+    /// One stage-1 optimiser step at a micro-batch: seconds, frames/s, peak memory; with
+    /// --budget-gb, the plan: the largest micro-batch whose step fits (each size measured in a
+    /// fresh process).
+    Train(train::Args),
+    /// The stage-2 environment: episodes stepped together with live rendering, perception and
+    /// policy inference (random weights), timed per part.
+    Env(env::Args),
+    /// Render spawn-like views of generated houses at the profile's size: RGB + ids + depth
+    /// read back, plus the target's amodal mask on the canvas.
+    Render(render::Args),
+}
+
+/// Runs the subcommand.
+pub fn run(a: Args, manifests: &Path) -> Result<()> {
+    match a.what {
+        What::Houses(a) => houses::run(a, manifests),
+        What::Codec(a) => codec::run(a),
+        What::Generate(a) => generate::run(a, manifests),
+        What::Loader(a) => loader::run(a, manifests),
+        What::Train(a) => train::run(a, manifests),
+        What::Env(a) => env::run(a, manifests),
+        What::Render(a) => render::run(a, manifests),
+    }
+}
+
+/// Prints `report` (a serialised report struct) as one JSON line, with `"bench": name` and the
+/// `extra` keys added.
+fn print(name: &str, report: Value, extra: &[(&str, Value)]) -> Result<()> {
+    let mut v = report;
+    v["bench"] = name.into();
+    for (k, x) in extra {
+        v[*k] = x.clone();
+    }
+    println!("{v}");
+    Ok(())
+}
