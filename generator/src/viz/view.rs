@@ -5,7 +5,7 @@ use super::look::save_image;
 use crate::episode::{EpisodeSpec, render_episode};
 use crate::error::{Error, Result};
 use crate::house::build_scene;
-use crate::render::{Renderer, RendererOptions, sheet};
+use crate::render::{GpuScene, Renderer, RendererOptions, sheet};
 use crate::world::World;
 use evr_core::actions::Action;
 use evr_core::bbox::PixelBox;
@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone)]
 pub enum ViewSubject {
     /// A dataset instance (`split/house/category/NN`) of the dataset in `data`: its profile,
-    /// spawn, target and split; the episode is always rendered.
+    /// spawn, target and split.
     Instance {
         /// Dataset folder.
         data: PathBuf,
@@ -39,19 +39,6 @@ pub enum ViewSubject {
         /// Target object id whose masks are drawn.
         target: Option<u32>,
     },
-}
-
-/// What [`render_view`] does.
-#[derive(Debug, Clone)]
-pub struct ViewOptions {
-    /// The pose, house and target.
-    pub subject: ViewSubject,
-    /// Also render the shortest-path episode to the target (always for an instance).
-    pub episode: bool,
-    /// Output folder (created).
-    pub out: PathBuf,
-    /// Backend and adapter.
-    pub renderer: RendererOptions,
 }
 
 /// The target's masks at the pose.
@@ -82,15 +69,13 @@ pub struct EpisodeView {
     pub sheet: PathBuf,
 }
 
-/// What was rendered and written.
+/// The frame at the pose and its files.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ViewReport {
+pub struct FrameView {
     /// The target's masks, when there is a target.
     pub target: Option<TargetView>,
     /// The frame's PNGs.
     pub files: Vec<PathBuf>,
-    /// The episode, when asked for.
-    pub episode: Option<EpisodeView>,
 }
 
 /// The resolved subject.
@@ -103,7 +88,7 @@ struct Subject {
     split: Split,
 }
 
-fn subject(s: &ViewSubject) -> Result<Subject> {
+fn resolve(s: &ViewSubject) -> Result<Subject> {
     match s {
         ViewSubject::Instance { data, id } => {
             let manifest = Manifest::load_dir(data)?;
@@ -157,58 +142,84 @@ fn find_instance(data: &Path, m: &Manifest, id: &str) -> Result<InstanceRecord> 
     })
 }
 
-/// Renders the pose (and the episode) and writes the PNGs into `o.out`.
-pub fn render_view(o: &ViewOptions) -> Result<ViewReport> {
-    let s = subject(&o.subject)?;
-    let mut r = Renderer::new(&o.renderer)?;
-    tracing::info!("renderer: {}", r.adapter_info());
-    let gs = r.upload(&build_scene(&s.world.house))?;
-    let cam = s.profile.camera;
-    std::fs::create_dir_all(&o.out).map_err(|e| Error::io(&o.out, e))?;
-    let frame = r.render(&gs, &cam, &s.pose, s.target)?;
-    let files = sheet::save_frame_pngs(&frame, &o.out, "frame")?;
-    let target = frame.target.as_ref().map(|t| TargetView {
-        id: t.id,
-        visible_area: t.visible_area,
-        amodal_area: t.amodal_area,
-        visibility: t.visibility,
-        visible_box: t.visible_box,
-        amodal_box: t.amodal_box,
-    });
-    let mut report = ViewReport {
-        target,
-        files,
-        episode: None,
-    };
-    if !(o.episode || matches!(o.subject, ViewSubject::Instance { .. })) {
-        return Ok(report);
+/// A subject with its world uploaded to a renderer, ready to render into an output folder.
+pub struct View {
+    s: Subject,
+    renderer: Renderer,
+    scene: GpuScene,
+    out: PathBuf,
+}
+
+impl View {
+    /// Resolves the subject, sets up the renderer with its house, and creates `out`.
+    pub fn open(subject: &ViewSubject, out: &Path, renderer: &RendererOptions) -> Result<View> {
+        let s = resolve(subject)?;
+        let r = Renderer::new(renderer)?;
+        tracing::info!("renderer: {}", r.adapter_info());
+        let scene = r.upload(&build_scene(&s.world.house))?;
+        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        Ok(View {
+            s,
+            renderer: r,
+            scene,
+            out: out.to_path_buf(),
+        })
     }
-    let t = s.target.ok_or_else(|| Error::Options {
-        option: "--episode".into(),
-        message: "needs --target or --instance".into(),
-    })?;
-    let path = s.world.shortest_path(s.pose, t)?;
-    let spec = EpisodeSpec {
-        instance_id: &s.instance_id,
-        split: s.split,
-        object_id: t,
-        start: s.pose,
-        kind: PathKind::Shortest,
-        index: 0,
-        actions: &path,
-    };
-    let rec = render_episode(&s.world, &mut r, &gs, &s.profile.shards, &spec)?;
-    let img = sheet::episode_sheet(&rec, cam.border, (cam.width / 240).max(1))?;
-    let sheet = o.out.join("episode.png");
-    save_image(&img, &sheet)?;
-    report.episode = Some(EpisodeView {
-        shortest_path: path.len(),
-        actions: rec
-            .actions
-            .iter()
-            .filter_map(|&i| Action::from_index(i))
-            .collect(),
-        sheet,
-    });
-    Ok(report)
+
+    /// Renders the pose and writes its PNGs (`frame_*.png`).
+    pub fn frame(&mut self) -> Result<FrameView> {
+        let s = &self.s;
+        let cam = s.profile.camera;
+        let frame = self.renderer.render(&self.scene, &cam, &s.pose, s.target)?;
+        let files = sheet::save_frame_pngs(&frame, &self.out, "frame")?;
+        let target = frame.target.as_ref().map(|t| TargetView {
+            id: t.id,
+            visible_area: t.visible_area,
+            amodal_area: t.amodal_area,
+            visibility: t.visibility,
+            visible_box: t.visible_box,
+            amodal_box: t.amodal_box,
+        });
+        Ok(FrameView { target, files })
+    }
+
+    /// Renders the shortest-path episode from the pose to the target and writes its contact
+    /// sheet (`episode.png`).
+    pub fn episode(&mut self) -> Result<EpisodeView> {
+        let s = &self.s;
+        let t = s.target.ok_or_else(|| Error::Options {
+            option: "--episode".into(),
+            message: "needs --target or --instance".into(),
+        })?;
+        let path = s.world.shortest_path(s.pose, t)?;
+        let spec = EpisodeSpec {
+            instance_id: &s.instance_id,
+            split: s.split,
+            object_id: t,
+            start: s.pose,
+            kind: PathKind::Shortest,
+            index: 0,
+            actions: &path,
+        };
+        let rec = render_episode(
+            &s.world,
+            &mut self.renderer,
+            &self.scene,
+            &s.profile.shards,
+            &spec,
+        )?;
+        let cam = s.profile.camera;
+        let img = sheet::episode_sheet(&rec, cam.border, (cam.width / 240).max(1))?;
+        let sheet = self.out.join("episode.png");
+        save_image(&img, &sheet)?;
+        Ok(EpisodeView {
+            shortest_path: path.len(),
+            actions: rec
+                .actions
+                .iter()
+                .filter_map(|&i| Action::from_index(i))
+                .collect(),
+            sheet,
+        })
+    }
 }

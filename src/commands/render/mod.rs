@@ -2,8 +2,8 @@
 //! whole shortest-path episode as a contact sheet — for any pose, or for a dataset instance.
 mod subject;
 
-use anyhow::Result;
-use evr_generator::viz::view::{ViewOptions, render_view};
+use anyhow::{Result, bail};
+use evr_generator::viz::view::View;
 use std::path::{Path, PathBuf};
 
 pub use super::RenderArgs;
@@ -45,24 +45,22 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
-    let (subject, renderer) = (subject::of(&a, manifests)?, a.render.options()?);
-    let (episode, out) = (a.episode, a.out);
-    let r = render_view(&ViewOptions {
-        subject,
-        episode,
-        out,
-        renderer,
-    })?;
-    if let Some(t) = &r.target {
+    let mut view = View::open(&subject::of(&a, manifests)?, &a.out, &a.render.options()?)?;
+    let f = view.frame()?;
+    if let Some(t) = &f.target {
         println!(
             "target {}: visible {} px, amodal {} px, visibility {:.3}, visible box {:?}, amodal box {:?}",
             t.id, t.visible_area, t.amodal_area, t.visibility, t.visible_box, t.amodal_box
         );
     }
-    for f in &r.files {
+    for f in &f.files {
         println!("wrote {}", f.display());
     }
-    if let Some(e) = &r.episode {
+    if a.episode || a.instance.is_some() {
+        if a.instance.is_none() && a.target.is_none() {
+            bail!("--episode needs --target or --instance");
+        }
+        let e = view.episode()?;
         let names: Vec<&str> = e.actions.iter().map(|a| a.name()).collect();
         let n = e.shortest_path;
         println!("episode ({n} shortest-path actions): {}", names.join(" "));

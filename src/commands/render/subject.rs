@@ -19,9 +19,6 @@ pub fn of(a: &Args, manifests: &Path) -> Result<ViewSubject> {
     };
     let pose = Pose::parse(p).ok_or_else(|| anyhow!("--pose: expected X,Z,YAW, got `{p}`"))?;
     let target = a.target.as_deref().map(object_id).transpose()?;
-    if a.episode && target.is_none() {
-        bail!("--episode needs --target or --instance");
-    }
     Ok(ViewSubject::Pose {
         profile,
         house,
