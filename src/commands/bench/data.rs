@@ -44,8 +44,30 @@ impl BenchData {
         )?)
     }
 
+    /// The dataset directory and the model config: `config`, else the profile's.
+    pub fn with_model(
+        &self,
+        config: Option<PathBuf>,
+        render: &RenderArgs,
+        manifests: &Path,
+    ) -> Result<(PathBuf, PathBuf)> {
+        let config = self.config(config, "models", manifests);
+        Ok((self.dir(render, manifests)?, config))
+    }
+
     /// `given`, else the profile's config in `manifests/<kind>/` (`models`, `policies`).
     pub fn config(&self, given: Option<PathBuf>, kind: &str, manifests: &Path) -> PathBuf {
         given.unwrap_or_else(|| manifests.join(kind).join(format!("{}.json", self.profile)))
     }
+}
+
+/// Where the trainer's models run: libtorch's threads and device.
+#[derive(clap::Args)]
+pub struct Torch {
+    /// libtorch threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// cpu, cuda or cuda:N.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
 }

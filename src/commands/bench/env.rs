@@ -1,5 +1,5 @@
 //! `evr bench env`: the stage-2 environment.
-use super::data::BenchData;
+use super::data::{BenchData, Torch};
 use crate::commands::RenderArgs;
 use anyhow::Result;
 use evr_trainer::bench::{EnvBenchOptions, env_bench};
@@ -26,12 +26,8 @@ pub struct Args {
     /// Render workers.
     #[arg(long, default_value_t = 2)]
     workers: usize,
-    /// libtorch threads.
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
-    /// cpu, cuda or cuda:N.
-    #[arg(long, default_value = "cpu")]
-    device: String,
+    #[command(flatten)]
+    torch: Torch,
     #[command(flatten)]
     render: RenderArgs,
 }
@@ -39,15 +35,16 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let d = &a.dataset;
+    let (data, config) = d.with_model(a.config, &a.render, manifests)?;
     let o = EnvBenchOptions {
-        data: d.dir(&a.render, manifests)?,
-        config: d.config(a.config, "models", manifests),
+        data,
+        config,
         policy_config: d.config(a.policy_config, "policies", manifests),
         envs: a.envs,
         rounds: a.rounds,
         workers: a.workers,
-        threads: a.threads,
-        device: a.device,
+        threads: a.torch.threads,
+        device: a.torch.device,
         renderer: a.render.options()?,
     };
     super::print(

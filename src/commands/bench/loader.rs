@@ -39,9 +39,10 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
+    let (data, config) = a.dataset.with_model(a.config, &a.render, manifests)?;
     let o = LoaderBenchOptions {
-        data: a.dataset.dir(&a.render, manifests)?,
-        config: a.dataset.config(a.config, "models", manifests),
+        data,
+        config,
         batch: a.batch,
         threads: a.threads,
         batches: a.batches,

@@ -1,5 +1,5 @@
 //! `evr bench train`: an optimiser step's time and memory, or the memory plan.
-use super::data::BenchData;
+use super::data::{BenchData, Torch};
 use crate::commands::RenderArgs;
 use anyhow::Result;
 use evr_trainer::bench::fresh::plan_in_fresh_processes;
@@ -28,26 +28,23 @@ pub struct Args {
     /// Timed optimiser steps (after a warm-up pass of one micro-batch).
     #[arg(long, default_value_t = 2)]
     steps: usize,
-    /// libtorch threads.
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
-    /// cpu, cuda or cuda:N.
-    #[arg(long, default_value = "cpu")]
-    device: String,
+    #[command(flatten)]
+    torch: Torch,
     #[command(flatten)]
     render: RenderArgs,
 }
 
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
+    let (data, config) = a.dataset.with_model(a.config, &a.render, manifests)?;
     let o = TrainBenchOptions {
-        data: a.dataset.dir(&a.render, manifests)?,
-        config: a.dataset.config(a.config, "models", manifests),
+        data,
+        config,
         batch: a.batch,
         micro_batch: a.micro_batch,
         steps: a.steps,
-        threads: a.threads,
-        device: a.device,
+        threads: a.torch.threads,
+        device: a.torch.device,
     };
     match a.budget_gb {
         None => super::print("train", json(&measure_step(&o)?)?, &[]),
