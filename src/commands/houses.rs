@@ -22,7 +22,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let profile = Profile::resolve(&a.profile, manifests)?;
     let lists = HouseLists::load(manifests)?;
     let cap = profile.spawn.max_per_category_per_house;
-    // The table's header comes before the first bar, as the houses are built split by split.
+    // The header first: the houses' progress bars (stderr) follow it.
     println!(
         "| split | houses | rooms/house | objects/house | free m²/house | category | objects | houses with it | quota | max instances (≤{cap}/house) |"
     );
@@ -31,13 +31,16 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
     for (split, sp) in &s.0 {
         for (ci, (c, cs)) in sp.categories.iter().enumerate() {
             let head = if ci == 0 {
-                let (n, r, o, f) = (
-                    sp.houses,
+                let (r, o, f) = (
                     sp.rooms_per_house,
                     sp.objects_per_house,
                     sp.free_m2_per_house,
                 );
-                format!("| {} | {n} | {r:.1} | {o:.1} | {f:.1} ", split.name())
+                format!(
+                    "| {} | {} | {r:.1} | {o:.1} | {f:.1} ",
+                    split.name(),
+                    sp.houses
+                )
             } else {
                 "| | | | | ".to_string()
             };

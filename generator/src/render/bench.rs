@@ -1,6 +1,7 @@
 //! Renderer throughput measurement: full frames (RGB + ids + depth read back, plus the target's
 //! amodal mask on the canvas) over a list of poses, on 1..N worker threads each owning a
-//! [`Renderer`]. The CLI prints the [`BenchReport`] as one JSON line.
+//! [`Renderer`]. The `bench_render` example prints the [`BenchReport`] as one JSON line;
+//! `evr bench render` sums it over a profile's houses ([`crate::bench::render`]).
 use super::{Renderer, RendererOptions};
 use crate::error::{Error, Result};
 use crate::scene::{ID_CEILING, ID_FLOOR, ID_WALL, Material, Scene, Surface, object_id};

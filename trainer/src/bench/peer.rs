@@ -25,8 +25,9 @@ pub fn peer_frames_per_second(python: &str, data: &Path, threads: usize) -> Resu
         .arg(data)
         .args(["--threads", &threads.to_string()])
         .output()
-        .map_err(|e| {
-            Error::Measurement(format!("{python}: {e} (set EVR_PYTHON or pass --no-peer)"))
+        .map_err(|e| Error::Options {
+            option: python.to_string(),
+            message: format!("{e} (set EVR_PYTHON or pass --no-peer)"),
         })?;
     if !o.status.success() {
         return Err(peer(format!(
