@@ -302,7 +302,7 @@ impl Run<'_> {
                 device: o.device,
                 threads: o.threads,
                 workers: o.threads.max(1),
-                backend: o.renderer.backend.name().into(),
+                backend: o.renderer.backend,
                 adapter: o.renderer.adapter_filter.clone(),
                 seed: self.seeds.first,
                 updates: None,

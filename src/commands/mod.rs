@@ -24,7 +24,7 @@ use evr_generator::render::{Backend, RendererOptions};
 pub struct RenderArgs {
     /// Graphics backend: vulkan (lavapipe on CPU boxes), gl (EGL) or auto.
     #[arg(long, default_value = "vulkan")]
-    pub backend: String,
+    pub backend: Backend,
     /// Only use an adapter whose name contains this (e.g. llvmpipe, NVIDIA).
     #[arg(long)]
     pub adapter: Option<String>,
@@ -34,7 +34,7 @@ impl RenderArgs {
     /// The options as asked.
     pub fn options(&self) -> Result<RendererOptions> {
         Ok(RendererOptions {
-            backend: Backend::parse(&self.backend)?,
+            backend: self.backend,
             adapter_filter: self.adapter.clone(),
         })
     }

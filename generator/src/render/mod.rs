@@ -34,17 +34,28 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// Which graphics API to render with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize)]
+/// Which graphics API to render with; `--backend` and `run.json` name it (`vulkan`, `gl`,
+/// `auto`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// Vulkan (lavapipe on a CPU-only machine, the GPU's driver otherwise).
     #[default]
+    #[serde(alias = "vk")]
     Vulkan,
     /// OpenGL ES through EGL (Mesa llvmpipe without a GPU); needs no display.
+    #[serde(alias = "gles", alias = "egl", alias = "opengl")]
     Gl,
     /// The best adapter of any backend: a real GPU first, Vulkan before GL.
     Auto,
+}
+
+impl std::str::FromStr for Backend {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Backend> {
+        Backend::parse(s)
+    }
 }
 
 impl Backend {

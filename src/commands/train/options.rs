@@ -42,7 +42,7 @@ impl Args {
                 device: self.run.device,
                 threads: self.run.threads,
                 workers: self.workers,
-                backend: self.render.backend.clone(),
+                backend: self.render.backend,
                 adapter: self.render.adapter.clone(),
                 seed,
                 updates: self.updates,

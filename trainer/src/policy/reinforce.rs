@@ -52,8 +52,8 @@ pub struct PolicyTrainOptions {
     pub threads: usize,
     /// Render workers, each with its own device.
     pub workers: usize,
-    /// Render backend name (`auto`, `vulkan`, `gl`, …).
-    pub backend: String,
+    /// Render backend (`vulkan`, `gl`, `auto`).
+    pub backend: Backend,
     /// Adapter name filter.
     pub adapter: Option<String>,
     /// Seed of the initialisation, the episode order and the sampled actions.
@@ -74,7 +74,7 @@ impl PolicyTrainOptions {
     /// The renderer selection.
     pub fn renderer(&self) -> Result<RendererOptions> {
         Ok(RendererOptions {
-            backend: Backend::parse(&self.backend)?,
+            backend: self.backend,
             adapter_filter: self.adapter.clone(),
         })
     }
