@@ -36,7 +36,9 @@ use std::sync::{Arc, Mutex};
 
 /// Which graphics API to render with; `--backend` and `run.json` name it (`vulkan`, `gl`,
 /// `auto`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// Vulkan (lavapipe on a CPU-only machine, the GPU's driver otherwise).

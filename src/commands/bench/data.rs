@@ -69,5 +69,5 @@ pub struct Torch {
     pub threads: usize,
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
-    pub device: String,
+    pub device: evr_trainer::device::DeviceSpec,
 }

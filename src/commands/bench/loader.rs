@@ -29,7 +29,7 @@ pub struct Args {
     train_steps: usize,
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
-    device: String,
+    device: evr_trainer::device::DeviceSpec,
     /// Skip the pyarrow + Pillow peer.
     #[arg(long)]
     no_peer: bool,

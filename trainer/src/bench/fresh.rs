@@ -65,7 +65,7 @@ pub fn measure_in_fresh_process(
         ("--micro-batch", m.to_string()),
         ("--steps", o.steps.to_string()),
         ("--threads", o.threads.to_string()),
-        ("--device", o.device.clone()),
+        ("--device", o.device.to_string()),
     ] {
         if !v.is_empty() {
             cmd.arg(flag).arg(v);

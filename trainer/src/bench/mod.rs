@@ -8,7 +8,6 @@ pub mod train;
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
-use crate::train::parse_device;
 use crate::train::sgd::Sgd;
 use crate::{Error, Result};
 use evr_core::profile::Split;
@@ -36,7 +35,7 @@ pub struct LoaderBenchOptions {
     /// skips both, and the training fields are null.
     pub train_steps: usize,
     /// `cpu` or `cuda`.
-    pub device: String,
+    pub device: crate::device::DeviceSpec,
 }
 
 /// The measurements (the JSON line of `evr bench loader`).
@@ -74,7 +73,7 @@ pub struct LoaderBench {
 /// Runs the three passes.
 pub fn loader_bench(o: &LoaderBenchOptions) -> Result<LoaderBench> {
     let cfg = ModelConfig::load(&o.config)?;
-    let device = parse_device(&o.device)?;
+    let device = o.device.device()?;
     if o.threads > 0 {
         tch::set_num_threads(o.threads as i32);
     }
@@ -255,7 +254,7 @@ pub struct EnvBenchOptions {
     /// libtorch threads.
     pub threads: usize,
     /// `cpu` or `cuda`.
-    pub device: String,
+    pub device: crate::device::DeviceSpec,
     /// Adapter selection.
     pub renderer: evr_generator::render::RendererOptions,
 }
@@ -291,7 +290,7 @@ pub fn env_bench(o: &EnvBenchOptions) -> Result<EnvBench> {
     use crate::policy::net::PolicyNet;
     use crate::policy::{Chooser, play};
     use evr_core::rng::Rng;
-    let device = parse_device(&o.device)?;
+    let device = o.device.device()?;
     if o.threads > 0 {
         tch::set_num_threads(o.threads as i32);
     }

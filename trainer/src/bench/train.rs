@@ -10,7 +10,6 @@
 use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
-use crate::train::parse_device;
 use crate::train::sgd::Sgd;
 use crate::train::step::accumulate;
 use crate::{Error, Result};
@@ -37,7 +36,7 @@ pub struct TrainBenchOptions {
     /// libtorch threads (0: libtorch's default).
     pub threads: usize,
     /// `cpu`, `cuda` or `cuda:N`.
-    pub device: String,
+    pub device: crate::device::DeviceSpec,
 }
 
 /// One micro-batch size measured (the JSON of `evr bench train --micro-batch N`).
@@ -46,7 +45,7 @@ pub struct StepMeasurement {
     /// Config name.
     pub config: String,
     /// Device the step ran on.
-    pub device: String,
+    pub device: crate::device::DeviceSpec,
     /// Episodes per optimiser step.
     pub batch: usize,
     /// Episodes per forward/backward pass.
@@ -94,7 +93,7 @@ pub fn available_bytes() -> Option<u64> {
 /// the micro-batch asked, and reads the memory before and after.
 pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     let cfg = ModelConfig::load(&o.config)?;
-    let device = parse_device(&o.device)?;
+    let device = o.device.device()?;
     if o.threads > 0 {
         tch::set_num_threads(o.threads as i32);
     }
@@ -161,7 +160,7 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     let step_seconds = seconds / steps as f64;
     Ok(StepMeasurement {
         config: cfg.name.clone(),
-        device: o.device.clone(),
+        device: o.device,
         batch,
         micro_batch: micro,
         frames_per_episode,
@@ -265,7 +264,7 @@ mod tests {
     fn fake(m: usize, base: u64, per: u64) -> StepMeasurement {
         StepMeasurement {
             config: "t".into(),
-            device: "cpu".into(),
+            device: crate::device::DeviceSpec::Cpu,
             batch: 8,
             micro_batch: m,
             frames_per_episode: 11,

@@ -401,10 +401,7 @@ mod tests {
     use tch::Device;
 
     fn cfg(depth: u32, width: f64, norm: NormKind) -> ModelConfig {
-        let mut c = ModelConfig::load(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/fixture.json"),
-        )
-        .unwrap();
+        let mut c = crate::model::config::fixture();
         c.backbone.depth = depth;
         c.backbone.width = width;
         c.backbone.norm = norm;

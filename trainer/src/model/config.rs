@@ -449,6 +449,15 @@ impl ModelConfig {
     }
 }
 
+/// The fixture model config (`manifests/models/fixture.json`), for unit tests.
+#[cfg(test)]
+pub(crate) fn fixture() -> ModelConfig {
+    ModelConfig::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/fixture.json"),
+    )
+    .expect("manifests/models/fixture.json loads")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

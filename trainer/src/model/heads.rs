@@ -105,15 +105,11 @@ pub fn select_class(t: &Tensor, class: &Tensor) -> Tensor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::Path;
     use tch::Device;
 
     #[test]
     fn head_shapes() {
-        let cfg = ModelConfig::load(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/fixture.json"),
-        )
-        .unwrap();
+        let cfg = crate::model::config::fixture();
         let vs = nn::VarStore::new(Device::Cpu);
         let h = Res5Head::new(&(vs.root() / "head"), &cfg, cfg.gru.hidden, 8);
         let rois = Tensor::randn([3, cfg.gru.hidden, 14, 14], (Kind::Float, Device::Cpu));

@@ -363,10 +363,7 @@ mod tests {
     use tch::nn::OptimizerConfig;
 
     fn fixture() -> ModelConfig {
-        ModelConfig::load(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/fixture.json"),
-        )
-        .unwrap()
+        config::fixture()
     }
 
     /// Frames [N,S,3,H,W], b0 [N,4], targets: an ellipse of a class colour whose amodal box may

@@ -200,6 +200,15 @@ impl PolicyConfig {
     }
 }
 
+/// The fixture policy config (`manifests/policies/fixture.json`), for unit tests.
+#[cfg(test)]
+pub(crate) fn fixture() -> PolicyConfig {
+    PolicyConfig::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/policies/fixture.json"),
+    )
+    .expect("manifests/policies/fixture.json loads")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -134,11 +134,7 @@ mod tests {
 
     /// The fixture policy from `seed` and `batch` random observations at its input size.
     fn fixture_net(seed: i64, batch: i64) -> (nn::VarStore, PolicyNet, Tensor) {
-        let cfg = PolicyConfig::load(
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../manifests/policies/fixture.json"),
-        )
-        .unwrap();
+        let cfg = crate::policy::config::fixture();
         tch::manual_seed(seed);
         let vs = nn::VarStore::new(Device::Cpu);
         let net = PolicyNet::new(&vs, &cfg).unwrap();

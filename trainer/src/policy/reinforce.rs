@@ -737,10 +737,7 @@ mod tests {
     /// learned fixture policy ended below a frozen one.
     #[test]
     fn an_update_raises_the_probability_of_actions_with_positive_advantage() {
-        let cfg = PolicyConfig::load(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/policies/fixture.json"),
-        )
-        .unwrap();
+        let cfg = super::super::config::fixture();
         tch::manual_seed(11);
         let vs = nn::VarStore::new(Device::Cpu);
         let net = PolicyNet::new(&vs, &cfg).unwrap();

@@ -134,7 +134,6 @@ impl super::checkpoint::OptimizerState for Sgd {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::config::ModelConfig;
     use crate::train::checkpoint::OptimizerState;
     use tch::{Device, Kind};
 
@@ -143,13 +142,7 @@ mod tests {
         let vs = nn::VarStore::new(Device::Cpu);
         let w = vs.root().var("w", &[2, 2], nn::Init::Const(1.0));
         let b = vs.root().var("b", &[2], nn::Init::Const(1.0));
-        let mut cfg = ModelConfig::load(
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../manifests/models/fixture.json"),
-        )
-        .unwrap()
-        .training
-        .stage1;
+        let mut cfg = crate::model::config::fixture().training.stage1;
         cfg.momentum = 0.5;
         cfg.weight_decay = 0.1;
         cfg.decay_bias_and_norm = false;

@@ -109,8 +109,7 @@ mod tests {
     #[test]
     fn micro_batches_accumulate_the_whole_batch_gradient() {
         tch::set_num_threads(1);
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let mut cfg = ModelConfig::load(root.join("manifests/models/fixture.json")).unwrap();
+        let mut cfg = crate::model::config::fixture();
         cfg.backbone.norm = NormKind::FrozenBn;
         let (b, s) = (4i64, 3i64);
         let (h, w) = (cfg.input.height, cfg.input.width);
