@@ -1,7 +1,8 @@
 //! Table 1 in the paper's layout (booktabs, grouped headers, percent with one decimal, the best
 //! of each column in bold), its intervals and paired differences, and the per-category table.
 //! Each is a `table*` that compiles in a plain `article` with `\usepackage{booktabs}`.
-use crate::protocol::{Evaluation, Group, Metric, PairResult, RowName, RowResult};
+use crate::evaluation::Evaluation;
+use crate::protocol::{Group, Metric, PairResult, RowName, RowResult};
 use evr_core::categories::Category;
 
 /// A fraction as percent with one decimal (`0.9287` → `92.9`); never `-0.0`.

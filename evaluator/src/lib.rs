@@ -10,6 +10,7 @@ pub mod browse;
 pub mod card;
 pub mod dataset_stats;
 pub mod error;
+pub mod evaluation;
 pub mod figures;
 pub mod latex;
 pub mod metrics;

@@ -7,7 +7,6 @@ use crate::error::{Error, Result};
 use crate::metrics::Scores;
 use crate::predictions::{ScoredStep, SplitTruth};
 use evr_core::categories::Category;
-use evr_core::profile::Split;
 use evr_core::shards::{Difficulty, PathKind, PredictionRecord};
 use evr_core::view::Paths;
 use std::collections::{BTreeMap, BTreeSet};
@@ -675,61 +674,13 @@ pub const DEFAULT_PAIRS: [(RowName, RowName); 9] = [
     (RowName::ApAp, RowName::PpPp),
 ];
 
-/// Everything Table 1 and its companions show.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Evaluation {
-    /// Profile name of the dataset.
-    pub profile: String,
-    /// Split evaluated.
-    pub split: Split,
-    /// Dataset directory.
-    pub dataset: PathBuf,
-    /// sha256 of the dataset's `dataset.json`.
-    pub manifest_sha256: String,
-    /// The evaluated step t.
-    pub step: u32,
-    /// T, the last step of the episodes.
-    pub last_step: u32,
-    /// How intervals were drawn.
-    pub bootstrap: Bootstrap,
-    /// Table 1's rows present, in the paper's order.
-    pub rows: Vec<RowResult>,
-    /// The control-only rows present (AP/PP*).
-    pub control_rows: Vec<RowResult>,
-    /// Paired differences.
-    pub pairs: Vec<PairResult>,
-    /// Within-model controls (`table1_controls.tex`).
-    pub controls: Vec<ControlResult>,
-    /// With several training seeds: each seed's own point estimates (the rows, pairs and
-    /// controls above are of the seed-averaged model).
-    pub seeds: Option<crate::seeds::SeedSpread>,
-}
-
-impl Evaluation {
-    /// The result of a row, if present.
-    pub fn row(&self, r: RowName) -> Option<&RowResult> {
-        self.rows.iter().find(|x| x.row == r)
-    }
-}
-
-/// What an evaluation computed: the aggregates, every scored prediction, and the truth
-/// they were scored against (what `results` writes).
-#[derive(Debug, Clone)]
-pub struct Computed {
-    /// The aggregates.
-    pub evaluation: Evaluation,
-    /// Scored predictions per row (episode level, every step).
-    pub scored: Vec<(RowName, Vec<ScoredStep>)>,
-    /// The ground truth of the evaluated split.
-    pub truth: SplitTruth,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::predictions::InstanceTruth;
     use evr_core::bbox::PixelBox;
     use evr_core::canvas::Canvas;
+    use evr_core::profile::Split;
     use evr_core::shards::Rle;
 
     fn truth(ids: &[(&str, Category, Difficulty)]) -> SplitTruth {

@@ -5,9 +5,10 @@
 //! so a crash never leaves a half-written output.
 use crate::bootstrap::Estimate;
 use crate::error::{Error, Result};
+use crate::evaluation::{Computed, Evaluation};
 use crate::latex;
 use crate::paper_figures::{self, FigureOutcome, PathSet};
-use crate::protocol::{Computed, Evaluation, Group, Metric};
+use crate::protocol::{Group, Metric};
 use arrow_array::{ArrayRef, Float32Array, RecordBatch, StringArray, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
 use evr_core::error::{tmp_path, write_atomic};

@@ -3,9 +3,10 @@
 //! is retrained: saved predictions are the only input besides the dataset.
 use crate::bootstrap::Bootstrap;
 use crate::error::{Error, Result};
+use crate::evaluation::{Computed, Evaluation};
 use crate::paper_figures::{PathSet, load_trajectories};
 use crate::predictions::{SplitTruth, load_truth, score_records};
-use crate::protocol::{self, Computed, DEFAULT_PAIRS, Evaluation, RowName};
+use crate::protocol::{self, DEFAULT_PAIRS, RowName};
 use evr_core::profile::Split;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{MANIFEST_FILE, Manifest, PathKind, PredictionRecord, read_file};

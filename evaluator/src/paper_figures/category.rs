@@ -1,7 +1,8 @@
 //! Figure 7 (`fig:amask_barchart`): each row's relative improvement over PP/PP per category.
 use super::*;
 use crate::error::Result;
-use crate::protocol::{Evaluation, Group, Metric, RowName, RowResult};
+use crate::evaluation::Evaluation;
+use crate::protocol::{Group, Metric, RowName, RowResult};
 use plotters::coord::Shift;
 use std::path::Path;
 

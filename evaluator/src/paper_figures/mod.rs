@@ -5,8 +5,9 @@
 //! backend from the same code, as PNG and as SVG ([`SvgBackend`]); one whose inputs are absent
 //! is skipped with the reason, never failing the evaluation.
 use crate::error::{Error, Result};
+use crate::evaluation::Evaluation;
 use crate::figures::ensure_font;
-use crate::protocol::{Evaluation, RowName};
+use crate::protocol::RowName;
 use evr_core::error::write_atomic;
 use evr_core::profile::Split;
 use evr_core::shards::PathKind;

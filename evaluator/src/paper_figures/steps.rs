@@ -1,8 +1,9 @@
 //! Figure 6 (`fig:step_perf`): the hard-sample mean of each metric at every step, per row.
 use super::*;
 use crate::error::Result;
+use crate::evaluation::Evaluation;
 use crate::figures::line_chart;
-use crate::protocol::{Evaluation, Group, Metric, RowName, RowResult};
+use crate::protocol::{Group, Metric, RowName, RowResult};
 use plotters::coord::Shift;
 use std::path::Path;
 
