@@ -230,6 +230,29 @@ fn eval_recomputes_table1_from_saved_predictions() {
             "{stem} not embedded: {md}"
         );
     }
+    // The same predictions give the same bytes, the PDFs included (cairo would stamp them with
+    // the time, in seconds).
+    let figures = |ext: &str| -> Vec<Vec<u8>> {
+        [
+            "fig_steps_hard",
+            "fig_category_gain",
+            "fig_actions",
+            "fig_distance",
+        ]
+        .iter()
+        .map(|stem| std::fs::read(results.join(format!("{stem}.{ext}"))).unwrap())
+        .collect()
+    };
+    let (pdfs, svgs) = (figures("pdf"), figures("svg"));
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    let again = evr(&["eval", "--run", run.to_str().unwrap()]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert!(figures("pdf") == pdfs, "the PDFs differ between two runs");
+    assert!(figures("svg") == svgs, "the SVGs differ between two runs");
     let img = image::open(results.join("fig_actions.png"))
         .unwrap()
         .to_rgb8();

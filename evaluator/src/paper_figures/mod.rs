@@ -75,7 +75,8 @@ pub fn write_figure(f: &impl Figure, stem: &Path) -> Result<Vec<PathBuf>> {
 
 /// The vector PDF of an SVG, by librsvg's `rsvg-convert` (Debian `librsvg2-bin`, installed by
 /// `scripts/setup.sh`): no PDF backend for plotters exists in the registry, and librsvg
-/// renders our SVG exactly as the PNG looks.
+/// renders our SVG exactly as the PNG looks. cairo stamps the PDF with its creation time unless
+/// `SOURCE_DATE_EPOCH` is set, so it is set to 0: the same results give the same bytes.
 fn svg_to_pdf(svg: &Path, pdf: &Path) -> Result<()> {
     let err = |message: String| Error::Output {
         path: pdf.to_path_buf(),
@@ -84,6 +85,7 @@ fn svg_to_pdf(svg: &Path, pdf: &Path) -> Result<()> {
     let tmp = pdf.with_extension("tmp.pdf");
     let out = std::process::Command::new("rsvg-convert")
         .args(["-f", "pdf", "-o"])
+        .env("SOURCE_DATE_EPOCH", "0")
         .arg(&tmp)
         .arg(svg)
         .output()
