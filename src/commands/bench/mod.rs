@@ -4,6 +4,7 @@
 mod codec;
 mod data;
 mod env;
+mod flops;
 mod generate;
 mod houses;
 mod loader;
@@ -41,6 +42,9 @@ enum What {
     /// The stage-2 environment: episodes stepped together with live rendering, perception and
     /// policy inference (random weights), timed per part.
     Env(env::Args),
+    /// `evr reproduce`'s perception work counted from the layer shapes (MACs per frame, frames
+    /// per step) and projected to a sustained GPU throughput.
+    Flops(flops::Args),
     /// Render spawn-like views of generated houses at the profile's size: RGB + ids + depth
     /// read back, plus the target's amodal mask on the canvas.
     Render(render::Args),
@@ -55,6 +59,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         What::Loader(a) => loader::run(a, manifests),
         What::Train(a) => train::run(a, manifests),
         What::Env(a) => env::run(a, manifests),
+        What::Flops(a) => flops::run(a, manifests),
         What::Render(a) => render::run(a, manifests),
     }
 }

@@ -2,6 +2,7 @@
 //! what it costs a real training run, the stage-2 environment, and (`train`) the time and memory
 //! of an optimiser step per micro-batch with the plan that fits a memory budget (measured in
 //! fresh processes, [`fresh`]); [`peer`] is the loader's Python peer.
+pub mod flops;
 pub mod fresh;
 pub mod peer;
 pub mod train;

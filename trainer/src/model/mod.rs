@@ -10,6 +10,7 @@ pub mod backbone;
 pub mod box_coder;
 pub mod config;
 pub mod conv_gru;
+pub mod flops;
 pub mod heads;
 pub mod loss;
 pub mod masks;
