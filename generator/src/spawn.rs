@@ -16,7 +16,7 @@ use crate::error::Result;
 use crate::nav;
 use crate::pose::Pose;
 use crate::profile::{Profile, Split};
-use crate::render::{GpuScene, Renderer, TargetMasks};
+use crate::render::{GpuScene, Renderer, TargetStats};
 use crate::rng::Rng;
 use crate::shards::schema::Difficulty;
 use crate::world::World;
@@ -70,6 +70,14 @@ impl Spawn {
 }
 
 /// Why candidates were rejected (counted per house, summed per split).
+///
+/// Every draw is counted under `no_free_pose` or rendered; every rendered one that fails the
+/// visibility rule under `low_visibility`. Only the draws that can still become candidates are
+/// planned and checked at the goal, so `unreachable` and `hidden_at_goal` count among those, and
+/// `unneeded` counts the visible draws that were never planned because their class (easy or
+/// hard) already had what any allocation can take (not a rejection: not in [`total`]).
+///
+/// [`total`]: Rejections::total
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rejections {
     /// No free pose in the distance ring.
@@ -82,6 +90,9 @@ pub struct Rejections {
     /// in the way; walls are already excluded by the goal set).
     #[serde(default)]
     pub hidden_at_goal: u64,
+    /// Visible draws left unplanned: their class was already full.
+    #[serde(default)]
+    pub unneeded: u64,
 }
 
 impl Rejections {
@@ -91,6 +102,7 @@ impl Rejections {
         self.low_visibility += o.low_visibility;
         self.unreachable += o.unreachable;
         self.hidden_at_goal += o.hidden_at_goal;
+        self.unneeded += o.unneeded;
     }
     /// Total rejected draws.
     pub fn total(&self) -> u64 {
@@ -110,28 +122,50 @@ pub struct HouseSpawns {
     pub rejections: Rejections,
 }
 
-/// A drawn pose with its wanted difficulty.
+/// A drawn pose of a target.
 struct Draw {
     object_id: u32,
     pose: Pose,
-    wants_hard: bool,
 }
 
-/// Accepted candidates of one category, by difficulty, plus the ones that came out the other
-/// way than wanted (used only when a class runs short).
+/// A draw that passed the visibility rule, with its full-resolution numbers, not yet planned.
+struct Seen {
+    object_id: u32,
+    pose: Pose,
+    stats: TargetStats,
+    visible_box: PixelBox,
+    amodal_box: PixelBox,
+}
+
+/// Index of a class in [`Pools`].
+const HARD: usize = 0;
+const EASY: usize = 1;
+
+/// Accepted candidates of one category by class (hard, easy), and the visible draws of a class
+/// that already has enough, kept in draw order in case the other class runs short.
 #[derive(Default)]
 struct Pools {
-    hard: Vec<Spawn>,
-    easy: Vec<Spawn>,
+    accepted: [Vec<Spawn>; 2],
+    deferred: [Vec<Seen>; 2],
 }
 
 impl Pools {
+    /// How many of a class any candidate list can use while the other class is not short:
+    /// [`Pools::into_candidates`] takes the first ⌈want/2⌉ hard and ⌊want/2⌋ easy ones.
+    fn enough(class: usize, want: usize) -> usize {
+        if class == HARD {
+            want.div_ceil(2)
+        } else {
+            want / 2
+        }
+    }
     fn done(&self, want: usize) -> bool {
-        self.hard.len() >= want.div_ceil(2) && self.easy.len() >= want / 2
+        (0..2).all(|k| self.accepted[k].len() >= Self::enough(k, want))
     }
     /// Interleaves hard and easy (hard first), then whatever is left of the longer pool.
     fn into_candidates(self, want: usize) -> Vec<Spawn> {
-        let (mut h, mut e) = (self.hard.into_iter(), self.easy.into_iter());
+        let [hard, easy] = self.accepted;
+        let (mut h, mut e) = (hard.into_iter(), easy.into_iter());
         let mut out = Vec::with_capacity(want);
         while out.len() < want {
             match (h.next(), e.next()) {
@@ -149,6 +183,13 @@ impl Pools {
 /// Draws alternate between wanting a hard and an easy view (different yaw offsets); a candidate
 /// must have visibility ≥ `min_visibility`, a reachable goal set and — when its shortest path
 /// ends within T — some of the target visible in its last frame.
+///
+/// The result is that of the plain rule "confirm every visible draw in draw order, keep the
+/// first `want` of each class, stop after the batch in which both classes have enough" (see
+/// `tests::reference_sample_house`), at a fraction of the cost: only the draws that can still
+/// be used are planned. A visible draw whose class already has what [`Pools::into_candidates`]
+/// takes is deferred; deferred draws are confirmed, in draw order, only when the attempts run
+/// out with the other class short, and only as many as its shortfall leaves room for.
 pub fn sample_house(
     profile: &Profile,
     split: Split,
@@ -165,6 +206,10 @@ pub fn sample_house(
         house_id: house.id.clone(),
         ..Default::default()
     };
+    let class_of = |visibility: f32| match Difficulty::of(visibility, sp.hard_below) {
+        Difficulty::Hard => HARD,
+        Difficulty::Easy => EASY,
+    };
     for c in Category::ALL {
         let targets: Vec<_> = house.targets(c).collect();
         let mut pools = Pools::default();
@@ -179,7 +224,7 @@ pub fn sample_house(
         );
         let mut drawn = 0;
         while !pools.done(want) && drawn < ATTEMPTS_PER_CATEGORY {
-            // A batch of draws, rendered together; accepted in draw order.
+            // A batch of draws, rendered together; decided in draw order.
             let mut batch: Vec<Draw> = Vec::new();
             while batch.len() < BATCH && drawn < ATTEMPTS_PER_CATEGORY {
                 drawn += 1;
@@ -197,16 +242,13 @@ pub fn sample_house(
                     Some(pose) => batch.push(Draw {
                         object_id: o.id(),
                         pose,
-                        wants_hard,
                     }),
                     None => out.rejections.no_free_pose += 1,
                 }
             }
-            let masks = masks_per_target(renderer, scene, cam, &batch, |d| d.pose)?;
-            // Candidates that pass visibility and planning; their goal frames are checked next.
-            let mut planned = Vec::new();
-            for (d, m) in batch.into_iter().zip(masks) {
-                let (Some(vb), Some(ab)) = (m.visible_box, m.amodal_box) else {
+            let stats = stats_per_target(renderer, scene, cam, &batch)?;
+            for (d, m) in batch.into_iter().zip(stats) {
+                let (Some(visible_box), Some(amodal_box)) = (m.visible_box, m.amodal_box) else {
                     out.rejections.low_visibility += 1;
                     continue;
                 };
@@ -214,92 +256,105 @@ pub fn sample_house(
                     out.rejections.low_visibility += 1;
                     continue;
                 }
-                let is_hard = Difficulty::of(m.visibility, sp.hard_below) == Difficulty::Hard;
-                let pool = if is_hard { &pools.hard } else { &pools.easy };
-                if pool.len() >= want {
-                    continue; // this class is full; no need to plan
-                }
-                let goal = world.goal(d.object_id)?;
-                let path = match world.plan(d.pose, &goal) {
-                    Ok(p) => p,
-                    Err(_) => {
-                        out.rejections.unreachable += 1;
-                        continue;
-                    }
+                let seen = Seen {
+                    object_id: d.object_id,
+                    pose: d.pose,
+                    stats: m,
+                    visible_box,
+                    amodal_box,
                 };
-                let end = (path.len() <= world.steps()).then(|| {
-                    *world
-                        .trajectory(d.pose, &path)
-                        .poses
-                        .last()
-                        .unwrap_or(&d.pose)
-                });
-                planned.push((
-                    d.wants_hard,
-                    end,
-                    Spawn {
-                        house_id: house.id.clone(),
-                        object_id: d.object_id,
-                        category: c,
-                        pose: d.pose,
-                        distance_m: d.pose.dist_to(goal.center.0, goal.center.1),
-                        visibility: m.visibility,
-                        visible_area: m.visible_area,
-                        amodal_area: m.amodal_area,
-                        visible_box: vb,
-                        amodal_box: ab,
-                        shortest_path: path,
-                    },
-                ));
-            }
-            let ends: Vec<(u32, Pose)> = planned
-                .iter()
-                .filter_map(|(_, e, s)| e.map(|p| (s.object_id, p)))
-                .collect();
-            let end_masks = masks_per_target(renderer, scene, cam, &ends, |e| e.1)?;
-            let mut end_vis = end_masks.into_iter().map(|m| m.visible_area);
-            for (_, end, s) in planned {
-                if end.is_some() && end_vis.next() == Some(0) {
-                    out.rejections.hidden_at_goal += 1;
-                    continue;
-                }
-                let pool = match s.difficulty(sp.hard_below) {
-                    Difficulty::Hard => &mut pools.hard,
-                    Difficulty::Easy => &mut pools.easy,
-                };
-                if pool.len() < want {
-                    pool.push(s);
+                let k = class_of(m.visibility);
+                if pools.accepted[k].len() >= Pools::enough(k, want) {
+                    pools.deferred[k].push(seen);
+                } else if let Some(s) =
+                    confirm(world, renderer, scene, cam, c, seen, &mut out.rejections)?
+                {
+                    pools.accepted[k].push(s);
                 }
             }
+        }
+        // Attempts spent with a class short: the other class fills the places it leaves, from
+        // its deferred draws in draw order (as the plain rule would have confirmed them).
+        for k in [HARD, EASY] {
+            let room = want.saturating_sub(pools.accepted[1 - k].len());
+            let deferred = std::mem::take(&mut pools.deferred[k]);
+            let mut left = deferred.len();
+            for seen in deferred {
+                if pools.accepted[k].len() >= room {
+                    break;
+                }
+                left -= 1;
+                if let Some(s) = confirm(world, renderer, scene, cam, c, seen, &mut out.rejections)?
+                {
+                    pools.accepted[k].push(s);
+                }
+            }
+            out.rejections.unneeded += left as u64;
         }
         out.candidates.insert(c, pools.into_candidates(want));
     }
     Ok(out)
 }
 
-/// Target masks of many (object, pose) items, one render batch per target object, in item order.
-fn masks_per_target<T>(
+/// Plans a visible draw's shortest path and, when the path ends within T, checks that its last
+/// frame shows some of the target: the spawn, or None (counted in `rej`).
+fn confirm(
+    world: &World,
     renderer: &mut Renderer,
     scene: &GpuScene,
     cam: &CameraConfig,
-    items: &[T],
-    pose: impl Fn(&T) -> Pose,
-) -> Result<Vec<TargetMasks>>
-where
-    T: HasObject,
-{
-    let mut out: Vec<Option<TargetMasks>> = vec![None; items.len()];
-    let mut ids: Vec<u32> = items.iter().map(|i| i.object_id()).collect();
+    category: Category,
+    seen: Seen,
+    rej: &mut Rejections,
+) -> Result<Option<Spawn>> {
+    let goal = world.goal(seen.object_id)?;
+    let Ok(path) = world.plan(seen.pose, &goal) else {
+        rej.unreachable += 1;
+        return Ok(None);
+    };
+    if path.len() <= world.steps() {
+        let traj = world.trajectory(seen.pose, &path);
+        let end = traj.poses.last().copied().unwrap_or(seen.pose);
+        let m = renderer.target_stats_batch(scene, cam, &[end], seen.object_id)?;
+        if m.first().is_none_or(|m| m.visible_area == 0) {
+            rej.hidden_at_goal += 1;
+            return Ok(None);
+        }
+    }
+    Ok(Some(Spawn {
+        house_id: world.house.id.clone(),
+        object_id: seen.object_id,
+        category,
+        pose: seen.pose,
+        distance_m: seen.pose.dist_to(goal.center.0, goal.center.1),
+        visibility: seen.stats.visibility,
+        visible_area: seen.stats.visible_area,
+        amodal_area: seen.stats.amodal_area,
+        visible_box: seen.visible_box,
+        amodal_box: seen.amodal_box,
+        shortest_path: path,
+    }))
+}
+
+/// The target's numbers for each draw, one render batch per target object, in draw order.
+fn stats_per_target(
+    renderer: &mut Renderer,
+    scene: &GpuScene,
+    cam: &CameraConfig,
+    draws: &[Draw],
+) -> Result<Vec<TargetStats>> {
+    let mut out: Vec<Option<TargetStats>> = vec![None; draws.len()];
+    let mut ids: Vec<u32> = draws.iter().map(|d| d.object_id).collect();
     ids.sort_unstable();
     ids.dedup();
     for id in ids {
-        let idx: Vec<usize> = (0..items.len())
-            .filter(|&i| items[i].object_id() == id)
+        let idx: Vec<usize> = (0..draws.len())
+            .filter(|&i| draws[i].object_id == id)
             .collect();
-        let poses: Vec<Pose> = idx.iter().map(|&i| pose(&items[i])).collect();
+        let poses: Vec<Pose> = idx.iter().map(|&i| draws[i].pose).collect();
         for (i, m) in idx
             .into_iter()
-            .zip(renderer.target_masks_batch(scene, cam, &poses, id)?)
+            .zip(renderer.target_stats_batch(scene, cam, &poses, id)?)
         {
             out[i] = Some(m);
         }
@@ -307,21 +362,6 @@ where
     out.into_iter()
         .map(|m| m.ok_or_else(|| crate::error::Error::Render("missing target mask".into())))
         .collect()
-}
-
-/// Something rendered for one target object.
-trait HasObject {
-    fn object_id(&self) -> u32;
-}
-impl HasObject for Draw {
-    fn object_id(&self) -> u32 {
-        self.object_id
-    }
-}
-impl HasObject for (u32, Pose) {
-    fn object_id(&self) -> u32 {
-        self.0
-    }
 }
 
 /// Decides how many instances of each category every house contributes so that the split's
@@ -360,6 +400,263 @@ pub fn allocate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::RendererOptions;
+    use std::path::Path;
+
+    fn manifests() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests")
+    }
+
+    /// The spawn rules applied plainly, as `sample_house` did before it deferred planning and
+    /// rendered windows: every draw's masks rendered on the whole image and canvas, every
+    /// visible draw of a class with room planned and its goal frame checked, the first `want`
+    /// of each class kept, sampling stopped after the batch in which both classes have enough.
+    /// Returns the candidates and the rejection counts of this plain run.
+    fn reference_sample_house(
+        profile: &Profile,
+        split: Split,
+        world: &World,
+        r: &mut Renderer,
+        gs: &GpuScene,
+    ) -> HouseSpawns {
+        let (cam, sp, house) = (&profile.camera, &profile.spawn, &world.house);
+        let want = sp.max_per_category_per_house as usize;
+        let half = cam.hfov_deg / 2.0;
+        let mut out = HouseSpawns {
+            house_id: house.id.clone(),
+            ..Default::default()
+        };
+        let whole = |r: &mut Renderer, items: &[(u32, Pose)]| -> Vec<TargetStats> {
+            items
+                .iter()
+                .map(|&(id, pose)| {
+                    let m = r
+                        .target_masks_batch_whole(gs, cam, &[pose], id)
+                        .expect("masks");
+                    TargetStats::from(&m[0])
+                })
+                .collect()
+        };
+        for c in Category::ALL {
+            let targets: Vec<_> = house.targets(c).collect();
+            let mut pools = Pools::default();
+            if targets.is_empty() {
+                out.candidates.insert(c, Vec::new());
+                continue;
+            }
+            let stream = format!("spawn/{}/{}/{}", split.name(), house.id, c.name());
+            let mut rng = Rng::derived(profile.seed, &stream, 0);
+            let mut drawn = 0;
+            while !pools.done(want) && drawn < ATTEMPTS_PER_CATEGORY {
+                let mut batch = Vec::new();
+                while batch.len() < BATCH && drawn < ATTEMPTS_PER_CATEGORY {
+                    drawn += 1;
+                    let o = targets[drawn % targets.len()];
+                    let (lo, hi) = if drawn % 2 == 1 { HARD_YAW } else { EASY_YAW };
+                    let at = (o.center[0], o.center[1]);
+                    let ring = (sp.min_dist_m, sp.max_dist_m);
+                    match nav::sample_pose_near(
+                        &world.grid,
+                        &mut rng,
+                        at,
+                        ring,
+                        (lo * half, hi * half),
+                        1,
+                    ) {
+                        Some(pose) => batch.push((o.id(), pose)),
+                        None => out.rejections.no_free_pose += 1,
+                    }
+                }
+                let masks = whole(r, &batch);
+                let mut planned = Vec::new();
+                for (&(id, pose), m) in batch.iter().zip(masks) {
+                    let (Some(vb), Some(ab)) = (m.visible_box, m.amodal_box) else {
+                        out.rejections.low_visibility += 1;
+                        continue;
+                    };
+                    if m.visibility < sp.min_visibility {
+                        out.rejections.low_visibility += 1;
+                        continue;
+                    }
+                    let k = if m.visibility < sp.hard_below {
+                        HARD
+                    } else {
+                        EASY
+                    };
+                    if pools.accepted[k].len() >= want {
+                        continue;
+                    }
+                    let goal = world.goal(id).expect("goal");
+                    let Ok(path) = world.plan(pose, &goal) else {
+                        out.rejections.unreachable += 1;
+                        continue;
+                    };
+                    let end = (path.len() <= world.steps())
+                        .then(|| *world.trajectory(pose, &path).poses.last().expect("poses"));
+                    let s = Spawn {
+                        house_id: house.id.clone(),
+                        object_id: id,
+                        category: c,
+                        pose,
+                        distance_m: pose.dist_to(goal.center.0, goal.center.1),
+                        visibility: m.visibility,
+                        visible_area: m.visible_area,
+                        amodal_area: m.amodal_area,
+                        visible_box: vb,
+                        amodal_box: ab,
+                        shortest_path: path,
+                    };
+                    planned.push((k, end, s));
+                }
+                for (k, end, s) in planned {
+                    if let Some(e) = end {
+                        if whole(r, &[(s.object_id, e)])[0].visible_area == 0 {
+                            out.rejections.hidden_at_goal += 1;
+                            continue;
+                        }
+                    }
+                    if pools.accepted[k].len() < want {
+                        pools.accepted[k].push(s);
+                    }
+                }
+            }
+            out.candidates.insert(c, pools.into_candidates(want));
+        }
+        out
+    }
+
+    /// Over a few houses of two splits, the planner (windowed masks, deferred planning) keeps
+    /// exactly the candidates of the plain rules on whole-image renders — the same spawns in
+    /// the same order, with the same visibility, areas, boxes and paths — and counts the same
+    /// draws without free floor or below the visibility threshold; it plans no more often.
+    #[test]
+    fn planner_keeps_exactly_the_candidates_of_the_plain_rules() {
+        let p = Profile::resolve("ci", &manifests()).expect("ci profile");
+        let lists = crate::profile::HouseLists::load(&manifests()).expect("house lists");
+        let mut r = match Renderer::new(&RendererOptions::default()) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("SKIP: no renderer: {e}");
+                return;
+            }
+        };
+        let (mut spawns, mut short, mut unneeded) = (0, 0, 0);
+        for (split, n) in [(Split::Train, 3), (Split::Test, 2)] {
+            for id in lists.splits[&split].iter().take(n) {
+                let world = World::generate(&p, id).expect("house");
+                let gs = r
+                    .upload(&crate::house::build_scene(&world.house))
+                    .expect("upload");
+                let fast = sample_house(&p, split, &world, &mut r, &gs).expect("sample");
+                let plain = reference_sample_house(&p, split, &world, &mut r, &gs);
+                assert_eq!(fast.candidates, plain.candidates, "{id}");
+                let (a, b) = (&fast.rejections, &plain.rejections);
+                assert_eq!(
+                    (a.no_free_pose, a.low_visibility),
+                    (b.no_free_pose, b.low_visibility)
+                );
+                assert!(a.unreachable <= b.unreachable && a.hidden_at_goal <= b.hidden_at_goal);
+                spawns += fast.candidates.values().map(Vec::len).sum::<usize>();
+                short += fast
+                    .candidates
+                    .values()
+                    .filter(|v| {
+                        let hard = v
+                            .iter()
+                            .filter(|s| s.visibility < p.spawn.hard_below)
+                            .count();
+                        !v.is_empty() && (hard < 3 || v.len() - hard < 3)
+                    })
+                    .count();
+                unneeded += a.unneeded;
+            }
+        }
+        eprintln!(
+            "{spawns} candidates ({short} categories with a class short), {unneeded} draws left unplanned"
+        );
+        assert!(
+            spawns > 100 && unneeded > 0,
+            "too little exercised: {spawns}, {unneeded}"
+        );
+    }
+
+    /// Every candidate view of a few paper-size test houses — spawn draws as `sample_house`
+    /// makes them (easy and hard yaw offsets, 3–6 m) and close views like goal frames (0.3–3 m)
+    /// — gives exactly the same masks, areas, boxes and visibility through the windowed mask
+    /// path that planning uses as through the whole-image reference render.
+    #[test]
+    fn windowed_masks_equal_whole_image_masks_on_real_houses() {
+        let p = Profile::resolve("paper", &manifests()).expect("paper profile");
+        let lists = crate::profile::HouseLists::load(&manifests()).expect("house lists");
+        let mut r = match Renderer::new(&RendererOptions::default()) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("SKIP: no renderer: {e}");
+                return;
+            }
+        };
+        let cam = p.camera;
+        let half = cam.hfov_deg / 2.0;
+        let (mut views, mut visible, mut time_windowed, mut time_whole) = (0, 0, 0.0, 0.0);
+        for id in lists.splits[&Split::Test].iter().take(3) {
+            let world = World::generate(&p, id).expect("house");
+            let gs = r
+                .upload(&crate::house::build_scene(&world.house))
+                .expect("upload");
+            for c in Category::ALL {
+                for (k, o) in world.house.targets(c).enumerate() {
+                    let mut rng = Rng::derived(p.seed, &format!("test/windows/{id}/{c}"), k as u64);
+                    let mut poses = Vec::new();
+                    for n in 0..24 {
+                        let (lo, hi) = [EASY_YAW, HARD_YAW][n % 2];
+                        let dist = if n % 3 == 2 { (0.3, 3.0) } else { (3.0, 6.0) };
+                        let at = (o.center[0], o.center[1]);
+                        let yaw = (lo * half, hi * half);
+                        poses.extend(nav::sample_pose_near(
+                            &world.grid,
+                            &mut rng,
+                            at,
+                            dist,
+                            yaw,
+                            1,
+                        ));
+                    }
+                    let t = std::time::Instant::now();
+                    let stats = r
+                        .target_stats_batch(&gs, &cam, &poses, o.id())
+                        .expect("stats");
+                    time_windowed += t.elapsed().as_secs_f64();
+                    let fast = r
+                        .target_masks_batch(&gs, &cam, &poses, o.id())
+                        .expect("masks");
+                    let t = std::time::Instant::now();
+                    let whole = r
+                        .target_masks_batch_whole(&gs, &cam, &poses, o.id())
+                        .expect("masks");
+                    time_whole += t.elapsed().as_secs_f64();
+                    for (((a, s), b), pose) in fast.iter().zip(&stats).zip(&whole).zip(&poses) {
+                        assert!(
+                            a == b,
+                            "{id} object {} at {pose}: windowed masks differ",
+                            o.id()
+                        );
+                        assert_eq!(*s, crate::render::TargetStats::from(b), "{id} at {pose}");
+                        views += 1;
+                        visible += usize::from(b.visible_area > 0);
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "{views} views ({visible} with the target visible): windowed {:.2} ms, whole {:.2} ms a view",
+            time_windowed / views as f64 * 1e3,
+            time_whole / views as f64 * 1e3
+        );
+        assert!(
+            views > 300 && visible > views / 3,
+            "too few views tested: {views}, {visible}"
+        );
+    }
 
     #[test]
     fn allocation_is_exact_and_capped() {

@@ -18,18 +18,20 @@ mod readback;
 pub mod sheet;
 #[cfg(test)]
 mod tests;
+mod window;
 
 use crate::bbox::PixelBox;
 use crate::mask::BoxAcc;
 pub use crate::mask::Mask;
 use pipelines::{FrameUniform, GpuMaterial, Pipelines, SURFACES};
 use readback::Slot;
+use window::Window;
 
 use crate::camera::CameraConfig;
 use crate::error::{Error, Result};
 use crate::pose::Pose;
 use crate::scene::Scene;
-use glam::Mat4;
+use glam::{Mat4, Vec3};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -114,6 +116,11 @@ pub struct GpuScene {
     material_bg: wgpu::BindGroup,
     objects: HashMap<u32, (u32, u32)>,
     triangles: usize,
+    /// CPU copies for the mask path's windows and culling: vertex positions, the object-order
+    /// indices (an object's corners) and the surface-sorted indices (the visible pass).
+    positions: Vec<Vec3>,
+    cpu_indices: Vec<u32>,
+    cpu_sorted: Vec<u32>,
 }
 
 impl GpuScene {
@@ -157,23 +164,32 @@ pub struct TargetMasks {
 impl TargetMasks {
     /// Assembles the masks from the visible mask and the alone-drawn amodal pass, with their
     /// areas and boxes already accumulated while they were read back (one pass over the pixels).
+    /// The planes may be windows of the image and canvas: `vis_at` and `raw_at` are their
+    /// top-left pixels there ((0, 0) for whole planes).
+    #[allow(clippy::too_many_arguments)]
     fn new(
         id: u32,
         border: u32,
         visible: Mask,
         vis: BoxAcc,
+        vis_at: (u32, u32),
         raw_amodal: Mask,
         raw: BoxAcc,
+        raw_at: (u32, u32),
     ) -> TargetMasks {
         let mut amodal = raw_amodal;
         let b = border as i32;
         let amodal_fixups = if vis.area > 0 {
-            amodal.union_at(&visible, border as i64, border as i64)
+            // Where the visible plane's corner falls in the amodal plane.
+            let dx = vis_at.0 as i64 + border as i64 - raw_at.0 as i64;
+            let dy = vis_at.1 as i64 + border as i64 - raw_at.1 as i64;
+            amodal.union_at(&visible, dx, dy)
         } else {
             0
         };
-        let visible_box = vis.bbox((0, 0));
-        let amodal_box = match (raw.bbox((-b, -b)), visible_box) {
+        let visible_box = vis.bbox((vis_at.0 as i32, vis_at.1 as i32));
+        let raw_box = raw.bbox((raw_at.0 as i32 - b, raw_at.1 as i32 - b));
+        let amodal_box = match (raw_box, visible_box) {
             (Some(r), Some(v)) if amodal_fixups > 0 => Some(r.hull(&v)),
             (None, v) => v,
             (r, _) => r,
@@ -194,6 +210,36 @@ impl TargetMasks {
             amodal_area,
             visible,
             amodal,
+        }
+    }
+}
+
+/// What spawn sampling needs of the target in a view: [`TargetMasks`] without the planes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetStats {
+    /// Visible pixel count.
+    pub visible_area: u64,
+    /// Amodal pixel count (canvas).
+    pub amodal_area: u64,
+    /// Box of the visible mask, image pixels, exclusive ends; None when not visible.
+    pub visible_box: Option<PixelBox>,
+    /// Box of the amodal mask in image pixel coordinates (may be < 0 or beyond the image).
+    pub amodal_box: Option<PixelBox>,
+    /// visible_area / amodal_area (0 when the amodal mask is empty).
+    pub visibility: f32,
+    /// Visible pixels the alone-drawn amodal pass missed before the union.
+    pub amodal_fixups: u64,
+}
+
+impl From<&TargetMasks> for TargetStats {
+    fn from(m: &TargetMasks) -> TargetStats {
+        TargetStats {
+            visible_area: m.visible_area,
+            amodal_area: m.amodal_area,
+            visible_box: m.visible_box,
+            amodal_box: m.amodal_box,
+            visibility: m.visibility,
+            amodal_fixups: m.amodal_fixups,
         }
     }
 }
@@ -251,6 +297,11 @@ pub struct Renderer {
     targets: Option<Targets>,
     /// Validation errors reported by wgpu; turned into [`Error::Render`] instead of panics.
     errors: Arc<Mutex<Vec<String>>>,
+    /// Index buffer of the mask path's culled triangles (grown as needed) and its CPU side.
+    culled: Option<wgpu::Buffer>,
+    culled_cpu: Vec<u32>,
+    /// Per-vertex outcodes, scratch of the culling.
+    codes: Vec<u8>,
 }
 
 const _: () = {
@@ -403,6 +454,9 @@ impl Renderer {
             },
             targets: None,
             errors,
+            culled: None,
+            culled_cpu: Vec::new(),
+            codes: Vec::new(),
         };
         r.check_errors("pipeline setup")?;
         Ok(r)
@@ -540,7 +594,7 @@ impl Renderer {
                 })
         };
         let indices = index_buffer("indices", &scene.indices);
-        let sorted = index_buffer("indices by surface", &sorted);
+        let sorted_buffer = index_buffer("indices by surface", &sorted);
         let materials = self
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -561,7 +615,7 @@ impl Renderer {
             renderer: self.uid,
             vertices,
             indices,
-            sorted,
+            sorted: sorted_buffer,
             surface_ranges,
             index_count: scene.indices.len() as u32,
             material_bg,
@@ -571,6 +625,9 @@ impl Renderer {
                 .map(|o| (o.id, (o.first_index, o.index_count)))
                 .collect(),
             triangles: scene.triangles(),
+            positions: scene.vertices.iter().map(|v| Vec3::from(v.pos)).collect(),
+            cpu_indices: scene.indices.clone(),
+            cpu_sorted: sorted,
         })
     }
 
@@ -762,9 +819,96 @@ impl Renderer {
         let range = Self::target_range(gs, target)?;
         let mut out = Vec::with_capacity(poses.len());
         for chunk in poses.chunks(self.batch.1) {
-            self.mask_chunk(gs, cam, chunk, target, range, &mut out)?;
+            self.mask_chunk(gs, cam, chunk, target, range, true, &mut |m, vis, cov| {
+                // Whole planes for callers that keep the masks.
+                let mut m = m;
+                let image = (cam.width, cam.height);
+                let canvas = (cam.canvas_width(), cam.canvas_height());
+                let v = std::mem::replace(&mut m.visible, Mask::new(0, 0));
+                m.visible = readback::place(v, (vis.x0, vis.y0), image);
+                let a = std::mem::replace(&mut m.amodal, Mask::new(0, 0));
+                m.amodal = readback::place(a, (cov.x0, cov.y0), canvas);
+                out.push(m);
+            })?;
         }
         Ok(out)
+    }
+
+    /// The target's areas, boxes and visibility for many poses: the same numbers as
+    /// [`Renderer::target_masks_batch`] without building the whole mask planes (spawn sampling).
+    pub fn target_stats_batch(
+        &mut self,
+        gs: &GpuScene,
+        cam: &CameraConfig,
+        poses: &[Pose],
+        target: u32,
+    ) -> Result<Vec<TargetStats>> {
+        self.check_scene(gs)?;
+        let range = Self::target_range(gs, target)?;
+        let mut out = Vec::with_capacity(poses.len());
+        for chunk in poses.chunks(self.batch.1) {
+            self.mask_chunk(gs, cam, chunk, target, range, true, &mut |m, _, _| {
+                out.push(TargetStats::from(&m));
+            })?;
+        }
+        Ok(out)
+    }
+
+    /// [`Renderer::target_masks_batch`] drawing and reading back the whole image and canvas
+    /// (no windows, no culling): the reference the windowed path is tested against.
+    #[cfg(test)]
+    pub(crate) fn target_masks_batch_whole(
+        &mut self,
+        gs: &GpuScene,
+        cam: &CameraConfig,
+        poses: &[Pose],
+        target: u32,
+    ) -> Result<Vec<TargetMasks>> {
+        self.check_scene(gs)?;
+        let range = Self::target_range(gs, target)?;
+        let mut out = Vec::with_capacity(poses.len());
+        for chunk in poses.chunks(self.batch.1) {
+            self.mask_chunk(gs, cam, chunk, target, range, false, &mut |m, _, _| {
+                out.push(m)
+            })?;
+        }
+        Ok(out)
+    }
+
+    /// Copies the window `win` of a one-byte-per-pixel texture to `buf` at `offset`, rows
+    /// padded to the copy alignment.
+    fn copy_window(
+        enc: &mut wgpu::CommandEncoder,
+        tex: &wgpu::Texture,
+        buf: &wgpu::Buffer,
+        offset: u64,
+        win: Window,
+    ) {
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: tex,
+                mip_level: 0,
+                origin: wgpu::Origin3d {
+                    x: win.x0,
+                    y: win.y0,
+                    z: 0,
+                },
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: buf,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset,
+                    bytes_per_row: Some(Slot::pad(win.w()) as u32),
+                    rows_per_image: Some(win.h()),
+                },
+            },
+            wgpu::Extent3d {
+                width: win.w(),
+                height: win.h(),
+                depth_or_array_layers: 1,
+            },
+        );
     }
 
     fn copy_out(
@@ -794,7 +938,8 @@ impl Renderer {
         );
     }
 
-    /// One render pass of pose `slot` over `draws`.
+    /// One render pass of pose `slot` over `draws`, drawing only inside `scissor` when given.
+    #[allow(clippy::too_many_arguments)]
     fn pass(
         &self,
         enc: &mut wgpu::CommandEncoder,
@@ -803,6 +948,7 @@ impl Renderer {
         depth: Option<(&wgpu::TextureView, wgpu::LoadOp<f32>, wgpu::StoreOp)>,
         slot: usize,
         draws: &[Draw<'_>],
+        scissor: Option<Window>,
     ) {
         let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: None,
@@ -825,6 +971,9 @@ impl Renderer {
         );
         pass.set_bind_group(1, &gs.material_bg, &[]);
         pass.set_vertex_buffer(0, gs.vertices.slice(..));
+        if let Some(w) = scissor {
+            pass.set_scissor_rect(w.x0, w.y0, w.w(), w.h());
+        }
         for d in draws.iter().filter(|d| d.range.1 > 0) {
             pass.set_pipeline(d.pipeline);
             pass.set_index_buffer(d.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -935,7 +1084,7 @@ impl Renderer {
                 Self::attachment(depth_m, false),
             ];
             let depth = Some((depth, clear, wgpu::StoreOp::Discard));
-            self.pass(&mut enc, gs, &targets, depth, k, &shaded);
+            self.pass(&mut enc, gs, &targets, depth, k, &shaded, None);
             for (n, tex) in [&t.colour, &t.ids, &t.depth_m].into_iter().enumerate() {
                 Self::copy_out(
                     &mut enc,
@@ -958,6 +1107,7 @@ impl Renderer {
                     None,
                     k,
                     &cover_draw,
+                    None,
                 );
                 Self::copy_out(&mut enc, &t.cover, &t.readback, base + 3 * plane, slot.cw);
             }
@@ -971,6 +1121,12 @@ impl Renderer {
         })
     }
 
+    /// The masks of up to a batch of poses, handed to `out` in pose order with their image
+    /// and canvas windows. `windowed`: each pose draws and reads back only the target's windows
+    /// (see `window.rs`), its visible pass over the triangles that can reach the image window,
+    /// and the masks' planes are those windows; otherwise the whole image and canvas over every
+    /// triangle.
+    #[allow(clippy::too_many_arguments)]
     fn mask_chunk(
         &mut self,
         gs: &GpuScene,
@@ -978,11 +1134,77 @@ impl Renderer {
         poses: &[Pose],
         target: u32,
         range: (u32, u32),
-        out: &mut Vec<TargetMasks>,
+        windowed: bool,
+        out: &mut dyn FnMut(TargetMasks, Window, Window),
     ) -> Result<()> {
         let slot = Slot::of(cam);
-        let bytes = slot.mask_size() * poses.len() as u64;
+        let whole = (Window::full(slot.w, slot.h), Window::full(slot.cw, slot.ch));
+        let corners = &gs.cpu_indices[range.0 as usize..(range.0 + range.1) as usize];
+        let mut culled = std::mem::take(&mut self.culled_cpu);
+        culled.clear();
+        // Per pose: image and canvas windows, the culled triangles' range in `culled` (None:
+        // all of the sorted buffer), and the two windows' offsets in the readback buffer.
+        let mut layout = Vec::with_capacity(poses.len());
+        let mut bytes = 0u64;
+        for pose in poses {
+            let (vis, cov) = if windowed {
+                window::target_windows(cam, pose, corners.iter().map(|&i| gs.positions[i as usize]))
+            } else {
+                whole
+            };
+            let tris = (windowed && !vis.is_empty()).then(|| {
+                let first = culled.len();
+                window::cull_into(
+                    cam,
+                    pose,
+                    vis,
+                    &gs.positions,
+                    &gs.cpu_sorted,
+                    &mut self.codes,
+                    &mut culled,
+                );
+                (first as u32, (culled.len() - first) as u32)
+            });
+            let size = |w: &Window| Slot::pad(w.w()) * w.h() as u64;
+            let offsets = (bytes, bytes + size(&vis));
+            bytes += size(&vis) + size(&cov);
+            layout.push((vis, cov, tris, offsets));
+        }
+        let border = cam.border;
+        if bytes == 0 {
+            // The target projects nowhere near the canvas: nothing to draw or read.
+            for (vis, cov, _, _) in &layout {
+                let m = TargetMasks::new(
+                    target,
+                    border,
+                    Mask::new(vis.w(), vis.h()),
+                    BoxAcc::default(),
+                    (vis.x0, vis.y0),
+                    Mask::new(cov.w(), cov.h()),
+                    BoxAcc::default(),
+                    (cov.x0, cov.y0),
+                );
+                out(m, *vis, *cov);
+            }
+            self.culled_cpu = culled;
+            return Ok(());
+        }
         self.ensure_targets(cam, bytes)?;
+        if !culled.is_empty() {
+            let need = (culled.len() * 4) as u64;
+            if self.culled.as_ref().is_none_or(|b| b.size() < need) {
+                self.culled = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("culled indices"),
+                    size: need.next_power_of_two(),
+                    usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }));
+            }
+            if let Some(b) = &self.culled {
+                self.queue.write_buffer(b, 0, bytemuck::cast_slice(&culled));
+            }
+        }
+        self.culled_cpu = culled;
         self.write_uniforms(cam, poses, target);
         let t = self
             .targets
@@ -991,52 +1213,74 @@ impl Renderer {
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
-        // The surface-sorted buffer, as the full frames draw it, so depth ties resolve alike.
-        let visible_draw = [Draw {
-            pipeline: &self.pipelines.visible,
-            indices: &gs.sorted,
-            range: (0, gs.index_count),
-        }];
         let cover_draw = [Draw {
             pipeline: &self.pipelines.cover,
             indices: &gs.indices,
             range,
         }];
         let [_, _, _, depth, visible, cover] = &t.views;
-        for k in 0..poses.len() {
-            let base = k as u64 * slot.mask_size();
-            let clear = wgpu::LoadOp::Clear(1.0);
-            let depth = Some((depth, clear, wgpu::StoreOp::Discard));
-            self.pass(
-                &mut enc,
-                gs,
-                &[Self::attachment(visible, true)],
-                depth,
-                k,
-                &visible_draw,
-            );
-            Self::copy_out(&mut enc, &t.visible, &t.readback, base, slot.w);
-            self.pass(
-                &mut enc,
-                gs,
-                &[Self::attachment(cover, true)],
-                None,
-                k,
-                &cover_draw,
-            );
-            Self::copy_out(
-                &mut enc,
-                &t.cover,
-                &t.readback,
-                base + slot.visible_size(),
-                slot.cw,
-            );
+        for (k, (vis, cov, tris, (vis_at, cov_at))) in layout.iter().enumerate() {
+            if !vis.is_empty() {
+                // The surface-sorted triangles (all, or the culled ones in the same order), as
+                // the full frames draw them, so depth ties resolve alike.
+                // (No culled buffer: no triangle reaches any window of the batch.)
+                let visible_draw = match tris {
+                    None => Some(Draw {
+                        pipeline: &self.pipelines.visible,
+                        indices: &gs.sorted,
+                        range: (0, gs.index_count),
+                    }),
+                    Some(r) => self.culled.as_ref().map(|b| Draw {
+                        pipeline: &self.pipelines.visible,
+                        indices: b,
+                        range: *r,
+                    }),
+                };
+                let clear = wgpu::LoadOp::Clear(1.0);
+                let depth = Some((depth, clear, wgpu::StoreOp::Discard));
+                self.pass(
+                    &mut enc,
+                    gs,
+                    &[Self::attachment(visible, true)],
+                    depth,
+                    k,
+                    visible_draw.as_slice(),
+                    Some(*vis),
+                );
+                Self::copy_window(&mut enc, &t.visible, &t.readback, *vis_at, *vis);
+            }
+            if !cov.is_empty() {
+                self.pass(
+                    &mut enc,
+                    gs,
+                    &[Self::attachment(cover, true)],
+                    None,
+                    k,
+                    &cover_draw,
+                    Some(*cov),
+                );
+                Self::copy_window(&mut enc, &t.cover, &t.readback, *cov_at, *cov);
+            }
         }
-        let border = cam.border;
         self.submit_and_read(enc, bytes, |data| {
-            let size = slot.mask_size() as usize;
-            for chunk in data.chunks_exact(size).take(poses.len()) {
-                out.push(readback::unpack_masks(chunk, &slot, target, border));
+            for (vis, cov, _, (vis_at, cov_at)) in &layout {
+                let mut visible = Mask::new(0, 0);
+                let va = readback::read_mask_into(
+                    &mut visible,
+                    &data[*vis_at as usize..],
+                    vis.w(),
+                    vis.h(),
+                );
+                let mut amodal = Mask::new(0, 0);
+                let ca = readback::read_mask_into(
+                    &mut amodal,
+                    &data[*cov_at as usize..],
+                    cov.w(),
+                    cov.h(),
+                );
+                let at = |w: &Window| (w.x0, w.y0);
+                let m = TargetMasks::new(target, border, visible, va, at(vis), amodal, ca, at(cov));
+                out(m, *vis, *cov);
             }
         })
     }

@@ -10,8 +10,8 @@ use crate::scene::ID_NONE;
 /// Readback rows must start on 256-byte boundaries.
 const ROW_ALIGN: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
 
-/// Byte layout of one pose's slot in the readback buffer: for full frames the colour, id and
-/// depth planes then the cover (amodal) plane; for masks the visible then the cover plane.
+/// Byte layout of one pose's slot in the readback buffer for full frames: the colour, id and
+/// depth planes then the cover (amodal) plane. (The mask path reads back windows instead.)
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Slot {
     /// Image width.
@@ -42,10 +42,6 @@ impl Slot {
     pub fn plane_size(&self) -> u64 {
         Self::pad(self.w * 4) * self.h as u64
     }
-    /// The visible-mask plane (1 byte per pixel).
-    pub fn visible_size(&self) -> u64 {
-        Self::pad(self.w) * self.h as u64
-    }
     /// The cover plane on the canvas (1 byte per pixel).
     pub fn cover_size(&self) -> u64 {
         Self::pad(self.cw) * self.ch as u64
@@ -53,10 +49,6 @@ impl Slot {
     /// A full frame: three image planes and the cover.
     pub fn full_size(&self) -> u64 {
         3 * self.plane_size() + self.cover_size()
-    }
-    /// The mask-only path: visible and cover.
-    pub fn mask_size(&self) -> u64 {
-        self.visible_size() + self.cover_size()
     }
 }
 
@@ -122,18 +114,22 @@ pub(super) fn unpack_frame(
             vis.add_row(y, row);
         }
         let raw = read_mask_into(&mut amodal, cover, slot.cw, slot.ch);
-        TargetMasks::new(id, border, visible, vis, amodal, raw)
+        TargetMasks::new(id, border, visible, vis, (0, 0), amodal, raw, (0, 0))
     });
 }
 
-/// One pose's mask-only slot → its [`TargetMasks`].
-pub(super) fn unpack_masks(data: &[u8], slot: &Slot, target: u32, border: u32) -> TargetMasks {
-    let (visible_plane, cover) = data.split_at(slot.visible_size() as usize);
-    let mut visible = Mask::new(0, 0);
-    let vis = read_mask_into(&mut visible, visible_plane, slot.w, slot.h);
-    let mut amodal = Mask::new(0, 0);
-    let raw = read_mask_into(&mut amodal, cover, slot.cw, slot.ch);
-    TargetMasks::new(target, border, visible, vis, amodal, raw)
+/// `m` placed with its top-left pixel at `at` on an otherwise empty `size.0 × size.1` mask.
+pub(super) fn place(m: Mask, at: (u32, u32), size: (u32, u32)) -> Mask {
+    if (m.width, m.height) == size {
+        return m;
+    }
+    let mut out = Mask::new(size.0, size.1);
+    let (w, mw) = (size.0 as usize, m.width as usize);
+    for (r, src) in m.data.chunks_exact(mw.max(1)).enumerate() {
+        let at_row = (at.1 as usize + r) * w + at.0 as usize;
+        out.data[at_row..at_row + mw].copy_from_slice(src);
+    }
+    out
 }
 
 /// RGBA8 row → RGB8 row (`dst.len() / 3` pixels).
@@ -178,6 +174,9 @@ pub(super) fn read_mask_into(m: &mut Mask, data: &[u8], w: u32, h: u32) -> BoxAc
     m.height = h;
     m.data.resize(wu * h as usize, 0);
     let mut acc = BoxAcc::default();
+    if wu == 0 {
+        return acc; // an empty window: nothing was read back
+    }
     for (y, (src, dst)) in data
         .chunks_exact(pad)
         .zip(m.data.chunks_exact_mut(wu.max(1)))
