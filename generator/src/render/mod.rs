@@ -275,10 +275,12 @@ struct Targets {
     readback: wgpu::Buffer,
 }
 
-/// One draw of a render pass: a pipeline over an index range of one of the scene's buffers.
+/// One draw of a render pass: a pipeline over an index range of one of the scene's buffers,
+/// or (no buffer) over a range of vertex numbers alone.
+#[derive(Clone, Copy)]
 struct Draw<'a> {
     pipeline: &'a wgpu::RenderPipeline,
-    indices: &'a wgpu::Buffer,
+    indices: Option<&'a wgpu::Buffer>,
     range: (u32, u32),
 }
 
@@ -976,8 +978,14 @@ impl Renderer {
         }
         for d in draws.iter().filter(|d| d.range.1 > 0) {
             pass.set_pipeline(d.pipeline);
-            pass.set_index_buffer(d.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(d.range.0..d.range.0 + d.range.1, 0, 0..1);
+            let range = d.range.0..d.range.0 + d.range.1;
+            match d.indices {
+                Some(b) => {
+                    pass.set_index_buffer(b.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(range, 0, 0..1);
+                }
+                None => pass.draw(range, 0..1),
+            }
         }
     }
 
@@ -1045,7 +1053,7 @@ impl Renderer {
             .zip(&gs.surface_ranges)
             .map(|(pipeline, &range)| Draw {
                 pipeline,
-                indices: &gs.sorted,
+                indices: Some(&gs.sorted),
                 range,
             })
             .collect()
@@ -1097,7 +1105,7 @@ impl Renderer {
             if let Some((_, range)) = target {
                 let cover_draw = [Draw {
                     pipeline: &self.pipelines.cover,
-                    indices: &gs.indices,
+                    indices: Some(&gs.indices),
                     range,
                 }];
                 self.pass(
@@ -1213,11 +1221,11 @@ impl Renderer {
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
-        let cover_draw = [Draw {
+        let cover_draw = Draw {
             pipeline: &self.pipelines.cover,
-            indices: &gs.indices,
+            indices: Some(&gs.indices),
             range,
-        }];
+        };
         let [_, _, _, depth, visible, cover] = &t.views;
         for (k, (vis, cov, tris, (vis_at, cov_at))) in layout.iter().enumerate() {
             if !vis.is_empty() {
@@ -1227,36 +1235,54 @@ impl Renderer {
                 let visible_draw = match tris {
                     None => Some(Draw {
                         pipeline: &self.pipelines.visible,
-                        indices: &gs.sorted,
+                        indices: Some(&gs.sorted),
                         range: (0, gs.index_count),
                     }),
                     Some(r) => self.culled.as_ref().map(|b| Draw {
                         pipeline: &self.pipelines.visible,
-                        indices: b,
+                        indices: Some(b),
                         range: *r,
                     }),
                 };
-                let clear = wgpu::LoadOp::Clear(1.0);
-                let depth = Some((depth, clear, wgpu::StoreOp::Discard));
+                // Windowed: mask and depth are reset inside the window only (the fill draw);
+                // kept (Load, Store) outside it, where nothing is read. Depth is stored, or
+                // wgpu would zero the whole texture again before the next Load.
+                let (fill, load, store) = if windowed {
+                    let fill = Draw {
+                        pipeline: &self.pipelines.fill_visible,
+                        indices: None,
+                        range: (0, 3),
+                    };
+                    (Some(fill), wgpu::LoadOp::Load, wgpu::StoreOp::Store)
+                } else {
+                    (None, wgpu::LoadOp::Clear(1.0), wgpu::StoreOp::Discard)
+                };
+                let draws: Vec<Draw<'_>> = fill.into_iter().chain(visible_draw).collect();
                 self.pass(
                     &mut enc,
                     gs,
-                    &[Self::attachment(visible, true)],
-                    depth,
+                    &[Self::attachment(visible, !windowed)],
+                    Some((depth, load, store)),
                     k,
-                    visible_draw.as_slice(),
+                    &draws,
                     Some(*vis),
                 );
                 Self::copy_window(&mut enc, &t.visible, &t.readback, *vis_at, *vis);
             }
             if !cov.is_empty() {
+                let fill = windowed.then_some(Draw {
+                    pipeline: &self.pipelines.fill_cover,
+                    indices: None,
+                    range: (0, 3),
+                });
+                let draws: Vec<Draw<'_>> = fill.into_iter().chain([cover_draw]).collect();
                 self.pass(
                     &mut enc,
                     gs,
-                    &[Self::attachment(cover, true)],
+                    &[Self::attachment(cover, !windowed)],
                     None,
                     k,
-                    &cover_draw,
+                    &draws,
                     Some(*cov),
                 );
                 Self::copy_window(&mut enc, &t.cover, &t.readback, *cov_at, *cov);

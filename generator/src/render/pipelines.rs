@@ -133,6 +133,11 @@ pub(super) struct Pipelines {
     pub visible: wgpu::RenderPipeline,
     /// The target alone on the canvas, no culling, no depth.
     pub cover: wgpu::RenderPipeline,
+    /// Resets the visible mask to 0 and the depth to 1.0 inside the scissor (a render pass's
+    /// clear fills the whole attachment: at 800×640 that was the mask path's largest memset).
+    pub fill_visible: wgpu::RenderPipeline,
+    /// Resets the cover mask to 0 inside the scissor.
+    pub fill_cover: wgpu::RenderPipeline,
 }
 
 impl Pipelines {
@@ -281,12 +286,47 @@ impl Pipelines {
             None,
             None,
         );
+        // A viewport-covering triangle at the far plane, drawn with depth compare Always.
+        let fill = |label: &str, depth: Option<wgpu::DepthStencilState>| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs_fill"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: depth,
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs_zero"),
+                    compilation_options: Default::default(),
+                    targets: &[target(MASK_FORMAT)],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let always = Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Always),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        });
+        let fill_visible = fill("fill visible", always);
+        let fill_cover = fill("fill cover", None);
         Pipelines {
             frame_bgl,
             material_bgl,
             shaded,
             visible,
             cover,
+            fill_visible,
+            fill_cover,
         }
     }
 }

@@ -174,3 +174,18 @@ fn fs_visible(v: VOut) -> @location(0) u32 {
 fn fs_cover() -> @location(0) u32 {
     return 1u;
 }
+
+// A triangle covering the whole viewport on the far plane (depth exactly 1.0, as the depth
+// clear writes): drawn with depth compare Always inside a scissor it resets depth and mask there
+// only, where a render pass's clear fills the whole attachment.
+@vertex
+fn vs_fill(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let x = f32((i << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(i & 2u) * 2.0 - 1.0;
+    return vec4<f32>(x, y, 1.0, 1.0);
+}
+
+@fragment
+fn fs_zero() -> @location(0) u32 {
+    return 0u;
+}
