@@ -13,7 +13,8 @@ pub struct Args {
     /// Profile (name or path).
     #[arg(long, default_value = "paper")]
     profile: String,
-    /// Houses to generate.
+    /// Houses to generate in all, shared among train, val and test in proportion to their
+    /// house counts (at least one each).
     #[arg(long, default_value_t = 20)]
     houses: usize,
     /// Scratch output folder (emptied first).

@@ -29,8 +29,8 @@ enum What {
     Houses(houses::Args),
     /// RGB frame codecs (JPEG encoders, PNG, decoders) on a textured test frame.
     Codec(codec::Args),
-    /// End-to-end generation (spawns, renders, JPEG, RLE, Parquet) of the first N train houses
-    /// of a profile with proportional quotas, projected to the whole profile.
+    /// End-to-end generation (spawns, renders, JPEG, RLE, Parquet) of the first houses of each
+    /// split of a profile with proportional quotas, each split projected to its full size.
     Generate(generate::Args),
     /// The perception loader: decoded frames/s and episodes/s, training steps on preloaded
     /// batches against steps through the loader, and pyarrow + Pillow on the same shards.
