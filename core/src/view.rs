@@ -21,14 +21,6 @@ pub enum Paths {
 }
 
 impl Paths {
-    /// Every choice, in the order `--paths` lists them.
-    pub const ALL: [Paths; 4] = [
-        Paths::Passive,
-        Paths::Shortest,
-        Paths::Random,
-        Paths::Active,
-    ];
-
     /// Name as on the command line.
     pub fn name(self) -> &'static str {
         match self {
@@ -37,11 +29,6 @@ impl Paths {
             Paths::Random => "random",
             Paths::Active => "active",
         }
-    }
-
-    /// Parses a command-line name.
-    pub fn from_name(s: &str) -> Option<Paths> {
-        Self::ALL.into_iter().find(|p| p.name() == s)
     }
 
     /// The paths as the paper writes them: `Passive`, `ShortestPath`, ….

@@ -19,8 +19,8 @@ pub struct Args {
     #[arg(long, default_value = "test")]
     pub split: String,
     /// Episodes: passive, shortest, random or active.
-    #[arg(long, default_value = "shortest")]
-    pub paths: String,
+    #[arg(long, value_enum, default_value = "shortest")]
+    pub paths: Paths,
     /// Feed frame 0 repeated T+1 times (the PP* view).
     #[arg(long)]
     pub replicate_first: bool,
@@ -45,17 +45,11 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let split = Split::from_name(&a.split)
         .with_context(|| format!("--split {}: want train, val or test", a.split))?;
-    let paths = Paths::from_name(&a.paths).with_context(|| {
-        format!(
-            "--paths {}: want passive, shortest, random or active",
-            a.paths
-        )
-    })?;
     let report = predict::predict(&PredictOptions {
         model: a.model,
         data: a.data,
         split,
-        paths,
+        paths: a.paths,
         replicate_first: a.replicate_first,
         out: a.out,
         device: a.device,

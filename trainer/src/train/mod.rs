@@ -130,16 +130,6 @@ pub struct TrainReport {
     pub seconds: f64,
 }
 
-/// `cpu`, `cuda` or `cuda:N` → a device; CUDA must be available.
-pub fn parse_device(s: &str) -> Result<Device> {
-    s.parse::<DeviceSpec>()
-        .map_err(|message| Error::Device {
-            name: s.into(),
-            message,
-        })?
-        .device()
-}
-
 /// Starts a run in `opts.out` (which must not hold one already).
 pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
     let cfg = ModelConfig::load(&opts.config)?;
