@@ -407,6 +407,14 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests")
     }
 
+    /// The house lists and a renderer (lavapipe on a CPU box, installed by
+    /// `scripts/setup.sh`): without one these tests would check nothing, so they fail.
+    fn houses_and_renderer() -> (evr_core::profile::HouseLists, Renderer) {
+        let lists = evr_core::profile::HouseLists::load(&manifests()).expect("house lists");
+        let r = Renderer::new(&RendererOptions::default()).expect("a renderer");
+        (lists, r)
+    }
+
     /// The spawn rules applied plainly, as `sample_house` did before it deferred planning and
     /// rendered windows: every draw's masks rendered on the whole image and canvas, every
     /// visible draw of a class with room planned and its goal frame checked, the first `want`
@@ -532,14 +540,7 @@ mod tests {
     #[test]
     fn planner_keeps_exactly_the_candidates_of_the_plain_rules() {
         let p = Profile::resolve("ci", &manifests()).expect("ci profile");
-        let lists = evr_core::profile::HouseLists::load(&manifests()).expect("house lists");
-        let mut r = match Renderer::new(&RendererOptions::default()) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("SKIP: no renderer: {e}");
-                return;
-            }
-        };
+        let (lists, mut r) = houses_and_renderer();
         let (mut spawns, mut short, mut unneeded) = (0, 0, 0);
         for (split, n) in [(Split::Train, 3), (Split::Test, 2)] {
             for id in lists.splits[&split].iter().take(n) {
@@ -587,14 +588,7 @@ mod tests {
     #[test]
     fn windowed_masks_equal_whole_image_masks_on_real_houses() {
         let p = Profile::resolve("paper", &manifests()).expect("paper profile");
-        let lists = evr_core::profile::HouseLists::load(&manifests()).expect("house lists");
-        let mut r = match Renderer::new(&RendererOptions::default()) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("SKIP: no renderer: {e}");
-                return;
-            }
-        };
+        let (lists, mut r) = houses_and_renderer();
         let cam = p.camera;
         let half = cam.hfov_deg / 2.0;
         let (mut views, mut visible, mut time_windowed, mut time_whole) = (0, 0, 0.0, 0.0);
