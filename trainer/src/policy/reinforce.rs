@@ -524,16 +524,10 @@ impl Task for Reinforce<'_> {
     }
 
     fn validate(&mut self) -> Result<PolicyEval> {
-        let envs = self.cfg.training.envs;
-        let (net, val, device) = (&self.net, &self.val_set, self.device);
-        evaluate(
-            &mut self.env,
-            Some(net),
-            val,
-            envs,
-            &mut |_, _| Ok(None),
-            device,
-        )
+        let Reinforce {
+            env, net, val_set, ..
+        } = self;
+        greedy_on_val(env, net, val_set, self.cfg.training.envs, self.device)
     }
 
     fn score(&self, val: &PolicyEval) -> f64 {
@@ -561,16 +555,19 @@ impl Task for Reinforce<'_> {
         let net = PolicyNet::new(&vs, &self.cfg)?;
         checkpoint::load(best, &vs, None)?;
         let envs = self.cfg.training.envs;
-        let (val, device) = (&self.val_set, self.device);
-        evaluate(
-            &mut self.env,
-            Some(&net),
-            val,
-            envs,
-            &mut |_, _| Ok(None),
-            device,
-        )
+        greedy_on_val(&mut self.env, &net, &self.val_set, envs, self.device)
     }
+}
+
+/// The greedy policy `net` scored on the val instances (a validation round).
+fn greedy_on_val(
+    env: &mut VecEnv,
+    net: &PolicyNet,
+    val: &[InstanceRecord],
+    envs: usize,
+    device: Device,
+) -> Result<PolicyEval> {
+    evaluate(env, Some(net), val, envs, &mut |_, _| Ok(None), device)
 }
 
 /// Builds stage 2's task (the instances, the environment, the policy, its optimiser, the
