@@ -43,6 +43,8 @@ pub struct PipelineOptions {
     pub threads: usize,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: evr_trainer::device::DeviceSpec,
+    /// The perception's precision in every step.
+    pub precision: evr_trainer::precision::Precision,
     /// Adapter selection.
     pub renderer: RendererOptions,
     /// Training seeds per perception model (None: the model config's `training.seeds`).
@@ -266,6 +268,7 @@ impl Run<'_> {
                 from,
                 weights: None,
                 device: o.device,
+                precision: o.precision,
                 threads: o.threads,
                 seed: self.seeds.seed(k),
                 epochs: None,
@@ -300,6 +303,7 @@ impl Run<'_> {
                 config: o.policy_config(),
                 out: policy_dir,
                 device: o.device,
+                precision: o.precision,
                 threads: o.threads,
                 workers: o.threads.max(1),
                 backend: o.renderer.backend,
@@ -336,6 +340,7 @@ impl Run<'_> {
                     split,
                     out: dir.clone(),
                     device: o.device,
+                    precision: o.precision,
                     threads: o.threads,
                     workers: o.threads.max(1),
                     renderer: o.renderer.clone(),
@@ -383,6 +388,7 @@ impl Run<'_> {
                         replicate_first: replicate,
                         out,
                         device: o.device,
+                        precision: o.precision,
                         threads: o.threads,
                         batch: 8,
                         instances: None,

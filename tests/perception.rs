@@ -429,6 +429,36 @@ fn training_in_micro_batches_takes_the_whole_batch_steps() {
     }
 }
 
+/// `evr train --precision bf16` (autocast; on the CPU here, CUDA in use): the same run in bf16
+/// logs the fp32 run's losses to bf16's precision, validates, and `run.json` records it.
+#[test]
+fn a_bf16_autocast_run_follows_the_fp32_run() {
+    let data = fixture();
+    let run = |name: &str, precision: &str| {
+        let out = tmp(name);
+        ok(&train_args(
+            data,
+            &out,
+            &["--stop-after", "2", "--precision", precision],
+        ));
+        let opts: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(opts["precision"], precision);
+        metric_lines(&out)
+            .into_iter()
+            .filter(|l| l["kind"] == "train")
+            .map(|l| l["loss"].as_f64().unwrap())
+            .collect::<Vec<f64>>()
+    };
+    let fp32 = run("precision-fp32", "fp32");
+    let bf16 = run("precision-bf16", "bf16");
+    assert_eq!(fp32.len(), 2);
+    assert_ne!(fp32, bf16, "bf16 rounds differently");
+    for (a, b) in fp32.iter().zip(&bf16) {
+        assert!((a - b).abs() <= 0.05 * a.abs(), "{bf16:?} vs {fp32:?}");
+    }
+}
+
 /// `evr train --stage 1 --from RUN` (SP from PP in `evr reproduce`) starts from that run's best
 /// weights: one step later the warm run is far closer to them than a fresh run with the same
 /// seed; `--from` with `--weights` is refused.

@@ -39,6 +39,7 @@ fn env_with(data: &Path, workers: usize, vs: &nn::VarStore, cfg: &ModelConfig) -
             workers,
             renderer: RendererOptions::default(),
             device: Device::Cpu,
+            precision: Default::default(),
             policy_input: pcfg.input,
             reward: pcfg.reward,
         },

@@ -412,6 +412,25 @@ mod tests {
             let p = Profile::resolve(&name, &manifests()).unwrap();
             assert_eq!(p.name, name);
         }
+        // The smoke profile shoots the paper's frames; only the splits are smaller.
+        let paper = Profile::resolve("paper", &manifests()).unwrap();
+        let smoke = Profile::resolve("paper-smoke", &manifests()).unwrap();
+        assert_eq!(
+            (
+                &smoke.camera,
+                &smoke.actions,
+                &smoke.nav,
+                &smoke.spawn,
+                smoke.seed
+            ),
+            (
+                &paper.camera,
+                &paper.actions,
+                &paper.nav,
+                &paper.spawn,
+                paper.seed
+            )
+        );
     }
 
     #[test]

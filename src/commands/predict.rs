@@ -30,6 +30,9 @@ pub struct Args {
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
     pub device: evr_trainer::device::DeviceSpec,
+    /// Perception forward passes: fp32, or bf16 autocast (for CUDA GPUs with bf16 units).
+    #[arg(long, value_enum, default_value = "fp32")]
+    pub precision: evr_trainer::precision::Precision,
     /// libtorch and decoding threads (0: libtorch's default).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -53,6 +56,7 @@ pub fn run(a: Args) -> Result<()> {
         replicate_first: a.replicate_first,
         out: a.out,
         device: a.device,
+        precision: a.precision,
         threads: a.threads,
         batch: a.batch,
         instances: a.instances,

@@ -23,6 +23,9 @@ pub struct Args {
     /// cpu, cuda or cuda:N for the models.
     #[arg(long, default_value = "cpu")]
     device: evr_trainer::device::DeviceSpec,
+    /// Perception forward passes: fp32, or bf16 autocast (for CUDA GPUs with bf16 units).
+    #[arg(long, value_enum, default_value = "fp32")]
+    precision: evr_trainer::precision::Precision,
     /// Training seeds per perception model (PP, SP, AP), from the manifest's seed up; Table 1
     /// is the seed-averaged model with the seed spread beside it (default: the model config's
     /// `training.seeds`).
@@ -45,6 +48,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         manifests: manifests.to_path_buf(),
         threads,
         device: a.device,
+        precision: a.precision,
         renderer: a.render.options()?,
         seeds: a.seeds.map(usize::from),
     };

@@ -26,6 +26,9 @@ pub struct Args {
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
     pub device: evr_trainer::device::DeviceSpec,
+    /// Perception forward passes: fp32, or bf16 autocast (for CUDA GPUs with bf16 units).
+    #[arg(long, value_enum, default_value = "fp32")]
+    pub precision: evr_trainer::precision::Precision,
     /// libtorch threads (0: libtorch's default).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -47,6 +50,7 @@ pub fn run(a: Args) -> Result<()> {
         split,
         out: a.out,
         device: a.device,
+        precision: a.precision,
         threads: a.threads,
         workers: a.workers,
         renderer: a.render.options()?,

@@ -8,6 +8,7 @@ pub mod device;
 pub mod learner;
 pub mod model;
 pub mod policy;
+pub mod precision;
 pub mod predict;
 pub mod train;
 

@@ -6,6 +6,7 @@ use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::device::DeviceSpec;
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
+use crate::precision::Precision;
 use crate::train::checkpoint;
 use crate::train::validate::{MetricSums, ValMetrics, rows_on_canvas};
 use evr_core::profile::Split;
@@ -33,6 +34,8 @@ pub struct PredictOptions {
     pub out: PathBuf,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: DeviceSpec,
+    /// Forward passes of the perception in fp32 or bf16 autocast (`--precision`).
+    pub precision: Precision,
     /// Threads (libtorch and decoding).
     pub threads: usize,
     /// Episodes per batch.
@@ -74,13 +77,15 @@ pub struct PredictReport {
 pub fn load_model(
     model: &Path,
     device: Device,
+    precision: Precision,
 ) -> Result<(nn::VarStore, TemporalMaskRcnn, PathBuf)> {
-    let t = checkpoint::load_trained(
+    let mut t = checkpoint::load_trained(
         model,
         device,
         |p| ModelConfig::load(p),
         TemporalMaskRcnn::new,
     )?;
+    t.net.set_precision(precision);
     Ok((t.vs, t.net, t.checkpoint))
 }
 
@@ -101,7 +106,7 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     if opts.threads > 0 {
         tch::set_num_threads(opts.threads as i32);
     }
-    let (_vs, model, ckpt) = load_model(&opts.model, device)?;
+    let (_vs, model, ckpt) = load_model(&opts.model, device, opts.precision)?;
     let cfg = model.config().clone();
     let view = View {
         paths: opts.paths,

@@ -70,4 +70,7 @@ pub struct Torch {
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
     pub device: evr_trainer::device::DeviceSpec,
+    /// Perception forward passes: fp32, or bf16 autocast (for CUDA GPUs with bf16 units).
+    #[arg(long, value_enum, default_value = "fp32")]
+    pub precision: evr_trainer::precision::Precision,
 }

@@ -45,6 +45,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         workers: a.workers,
         threads: a.torch.threads,
         device: a.torch.device,
+        precision: a.torch.precision,
         renderer: a.render.options()?,
     };
     super::print(

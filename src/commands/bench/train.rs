@@ -45,6 +45,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         steps: a.steps,
         threads: a.torch.threads,
         device: a.torch.device,
+        precision: a.torch.precision,
     };
     match a.budget_gb {
         None => super::print("train", json(&measure_step(&o)?)?, &[]),

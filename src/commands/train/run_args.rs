@@ -8,6 +8,9 @@ pub struct RunArgs {
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
     pub device: DeviceSpec,
+    /// Perception forward passes: fp32, or bf16 autocast (for CUDA GPUs with bf16 units).
+    #[arg(long, value_enum, default_value = "fp32")]
+    pub precision: evr_trainer::precision::Precision,
     /// libtorch and decoding threads (0: libtorch's default).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,

@@ -40,7 +40,7 @@ pub fn plan_in_fresh_processes(
 
 /// Measures micro-batch `m` of `o` in a fresh run of this executable: `leading` arguments,
 /// then `--data`, `--config`, `--batch` (at least `m`), `--micro-batch m`, `--steps`,
-/// `--threads` and `--device`.
+/// `--threads`, `--device` and `--precision`.
 pub fn measure_in_fresh_process(
     o: &TrainBenchOptions,
     m: usize,
@@ -66,6 +66,7 @@ pub fn measure_in_fresh_process(
         ("--steps", o.steps.to_string()),
         ("--threads", o.threads.to_string()),
         ("--device", o.device.to_string()),
+        ("--precision", o.precision.to_string()),
     ] {
         if !v.is_empty() {
             cmd.arg(flag).arg(v);

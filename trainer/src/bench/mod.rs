@@ -256,6 +256,8 @@ pub struct EnvBenchOptions {
     pub threads: usize,
     /// `cpu` or `cuda`.
     pub device: crate::device::DeviceSpec,
+    /// The perception's precision.
+    pub precision: crate::precision::Precision,
     /// Adapter selection.
     pub renderer: evr_generator::render::RendererOptions,
 }
@@ -320,6 +322,7 @@ pub fn env_bench(o: &EnvBenchOptions) -> Result<EnvBench> {
             workers: o.workers,
             renderer: o.renderer.clone(),
             device,
+            precision: o.precision,
             policy_input: pcfg.input,
             reward: pcfg.reward,
         },

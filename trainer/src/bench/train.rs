@@ -37,6 +37,8 @@ pub struct TrainBenchOptions {
     pub threads: usize,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: crate::device::DeviceSpec,
+    /// Forward passes in fp32 or bf16 autocast.
+    pub precision: crate::precision::Precision,
 }
 
 /// One micro-batch size measured (the JSON of `evr bench train --micro-batch N`).
@@ -46,6 +48,9 @@ pub struct StepMeasurement {
     pub config: String,
     /// Device the step ran on.
     pub device: crate::device::DeviceSpec,
+    /// Precision of the forward passes.
+    #[serde(default)]
+    pub precision: crate::precision::Precision,
     /// Episodes per optimiser step.
     pub batch: usize,
     /// Episodes per forward/backward pass.
@@ -119,7 +124,8 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     })??;
     tch::manual_seed(1);
     let vs = nn::VarStore::new(device);
-    let model = TemporalMaskRcnn::new(&vs, &cfg)?;
+    let mut model = TemporalMaskRcnn::new(&vs, &cfg)?;
+    model.set_precision(o.precision);
     model.freeze(&vs);
     let mut sgd = Sgd::new(&vs, stage);
     let rss_before = rss_bytes();
@@ -161,6 +167,7 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     Ok(StepMeasurement {
         config: cfg.name.clone(),
         device: o.device,
+        precision: o.precision,
         batch,
         micro_batch: micro,
         frames_per_episode,
@@ -265,6 +272,7 @@ mod tests {
         StepMeasurement {
             config: "t".into(),
             device: crate::device::DeviceSpec::Cpu,
+            precision: Default::default(),
             batch: 8,
             micro_batch: m,
             frames_per_episode: 11,

@@ -470,10 +470,17 @@ mod tests {
 
     #[test]
     fn every_manifest_loads() {
-        for name in ["paper", "ci", "quick", "fixture"] {
+        for name in ["paper", "paper-smoke", "ci", "quick", "fixture"] {
             let c = ModelConfig::load(manifest(name)).unwrap();
             assert_eq!(c.name, name);
         }
+        // The smoke run's model is the paper's; only the training lengths differ.
+        let mut smoke = ModelConfig::load(manifest("paper-smoke")).unwrap();
+        let paper = ModelConfig::load(manifest("paper")).unwrap();
+        assert_eq!(smoke.training.stage1.micro_batch, Some(1));
+        (smoke.name, smoke.description) = (paper.name.clone(), paper.description.clone());
+        smoke.training = paper.training.clone();
+        assert_eq!(smoke, paper);
         let p = ModelConfig::load(manifest("paper")).unwrap();
         assert_eq!((p.input.height, p.input.width), (640, 800));
         assert_eq!(p.backbone.depth, 50);

@@ -15,6 +15,18 @@ pub struct HeadOutputs {
     pub mask_logits: Tensor,
 }
 
+impl HeadOutputs {
+    /// The outputs in fp32 (those of a bf16 forward pass are bf16; fp32 ones are kept as they
+    /// are, no copy).
+    pub fn to_float(&self) -> HeadOutputs {
+        HeadOutputs {
+            class_logits: self.class_logits.to_kind(Kind::Float),
+            box_deltas: self.box_deltas.to_kind(Kind::Float),
+            mask_logits: self.mask_logits.to_kind(Kind::Float),
+        }
+    }
+}
+
 /// The loss terms (0-d tensors, `total` differentiable) and the total per step.
 #[derive(Debug)]
 pub struct Losses {

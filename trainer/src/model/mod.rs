@@ -17,6 +17,7 @@ pub mod masks;
 pub mod pool;
 pub mod roi;
 
+use crate::precision::Precision;
 use crate::{Error, Result};
 use backbone::{LoadReport, ResNetC4};
 use box_coder::BoxCoder;
@@ -126,6 +127,7 @@ pub struct TemporalMaskRcnn {
     coder: BoxCoder,
     roi: RoiAlign,
     device: Device,
+    precision: Precision,
 }
 
 fn shape_err<T>(what: &str, got: &Tensor, want: &str) -> Result<T> {
@@ -166,9 +168,20 @@ impl TemporalMaskRcnn {
                 aligned: cfg.roi.aligned,
             },
             device: vs.device(),
+            precision: Precision::Fp32,
         };
         model.freeze(vs);
         Ok(model)
+    }
+
+    /// Runs the forward passes in `precision` from now on (fp32 after [`TemporalMaskRcnn::new`]).
+    pub fn set_precision(&mut self, precision: Precision) {
+        self.precision = precision;
+    }
+
+    /// The precision of the forward passes.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// The config the model was built from.
@@ -279,17 +292,22 @@ impl TemporalMaskRcnn {
         let mask = targets.mask.to_device(dev).to_kind(Kind::Float);
 
         let (h, w) = (self.cfg.input.height, self.cfg.input.width);
-        // One backbone pass over all B·(T+1) frames (BatchNorm statistics over all of them).
-        let x = backbone::normalize(&frames.reshape([b * steps, 3, h, w]));
-        let c4 = self.backbone.forward(&x, train);
-        let cs = c4.size();
-        let fused = self.gru.seq(&c4.view([b, steps, cs[1], cs[2], cs[3]]));
         let used = steps - first;
-        let fused = fused
-            .narrow(1, first, used)
-            .reshape([b * used, self.gru.hidden, cs[2], cs[3]]);
-        let rep = |t: &Tensor| t.repeat_interleave_self_int(used, 0, None::<i64>);
-        let out = self.heads(&fused, &rep(&b0), &rep(&amodal), train)?;
+        // The network in the run's precision; the losses in fp32 whatever it is.
+        let out = self.precision.run(dev, || {
+            // One backbone pass over all B·(T+1) frames (BatchNorm statistics over all of them).
+            let x = backbone::normalize(&frames.reshape([b * steps, 3, h, w]));
+            let c4 = self.backbone.forward(&x, train);
+            let cs = c4.size();
+            let fused = self.gru.seq(&c4.view([b, steps, cs[1], cs[2], cs[3]]));
+            let fused =
+                fused
+                    .narrow(1, first, used)
+                    .reshape([b * used, self.gru.hidden, cs[2], cs[3]]);
+            let rep = |t: &Tensor| t.repeat_interleave_self_int(used, 0, None::<i64>);
+            self.heads(&fused, &rep(&b0), &rep(&amodal), train)
+        })??;
+        let out = out.to_float();
         let deltas = self.coder.encode(&amodal, &b0);
         let losses = loss::temporal_loss(&out, &class, &deltas, &mask, used, &self.cfg.loss);
         Ok(TrainOutput {
@@ -317,6 +335,25 @@ impl TemporalMaskRcnn {
         if state.hidden.size()[0] != b {
             return shape_err("state", &state.hidden, &format!("batch {b}"));
         }
+        let (state, p) = self
+            .precision
+            .run(self.device, || self.step_here(state, frame, b0))??;
+        // What callers keep is fp32 (the fused map too: the next step starts from it).
+        Ok((
+            State {
+                hidden: state.hidden.to_kind(Kind::Float),
+                steps: state.steps,
+            },
+            Prediction {
+                class_probs: p.class_probs.to_kind(Kind::Float),
+                amodal_box: p.amodal_box.to_kind(Kind::Float),
+                mask_probs: p.mask_probs.to_kind(Kind::Float),
+            },
+        ))
+    }
+
+    /// [`TemporalMaskRcnn::step`] in whatever precision this thread is in.
+    fn step_here(&self, state: &State, frame: &Tensor, b0: &Tensor) -> Result<(State, Prediction)> {
         let b0 = b0.to_device(self.device).to_kind(Kind::Float);
         let c4 = self
             .backbone
@@ -493,6 +530,44 @@ mod tests {
             mask: targets.mask.shallow_clone(),
         };
         assert!(model.forward_train(&frames, &b0, &bad, true).is_err());
+    }
+
+    #[test]
+    fn bf16_autocast_trains_and_predicts_in_fp32_tensors_close_to_fp32() {
+        tch::manual_seed(0);
+        let cfg = fixture();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mut model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        let (frames, b0, targets) = synthetic(&cfg, &[1, 4], 3);
+        // Inference-mode losses, so both passes see the same (running) statistics.
+        let fp32 = model.forward_train(&frames, &b0, &targets, false).unwrap();
+        model.set_precision(Precision::Bf16);
+        let bf16 = model.forward_train(&frames, &b0, &targets, false).unwrap();
+        assert_eq!(bf16.losses.total.kind(), Kind::Float, "losses are fp32");
+        let (a, b) = (
+            fp32.losses.total.double_value(&[]),
+            bf16.losses.total.double_value(&[]),
+        );
+        assert!(
+            b.is_finite() && (a - b).abs() <= 0.03 * a.abs(),
+            "{a} vs {b}"
+        );
+        // The backward pass reaches the fp32 weights with fp32 gradients.
+        bf16.losses.total.backward();
+        let w = &vs.variables()["backbone.conv1.weight"];
+        assert_eq!(w.grad().kind(), Kind::Float);
+        assert!(w.grad().abs().sum(Kind::Float).double_value(&[]) > 0.0);
+        // Incremental steps hand back fp32 predictions and state.
+        let _g = tch::no_grad_guard();
+        let (state, p) = model
+            .step(&model.init_state(2), &frames.select(1, 0), &b0)
+            .unwrap();
+        assert_eq!(state.hidden.kind(), Kind::Float);
+        assert_eq!(p.class_probs.kind(), Kind::Float);
+        assert_eq!(p.mask_probs.kind(), Kind::Float);
+        let want = fp32.class_logits.select(1, 0).softmax(-1, Kind::Float);
+        assert!(p.class_probs.allclose(&want, 0.05, 0.02, false));
+        assert!(!crate::precision::autocast_enabled(Device::Cpu));
     }
 
     #[test]

@@ -219,11 +219,18 @@ mod tests {
 
     #[test]
     fn every_manifest_config_loads_and_the_paper_one_is_the_papers() {
-        for name in ["paper", "ci", "quick", "fixture"] {
+        for name in ["paper", "paper-smoke", "ci", "quick", "fixture"] {
             let c = PolicyConfig::load(manifests().join(format!("{name}.json"))).unwrap();
             assert_eq!(c.name, name);
         }
         let p = PolicyConfig::load(manifests().join("paper.json")).unwrap();
+        // The smoke run's policy is the paper's; only the lengths differ.
+        let mut smoke = PolicyConfig::load(manifests().join("paper-smoke.json")).unwrap();
+        (smoke.name, smoke.description) = (p.name.clone(), p.description.clone());
+        let t = &mut smoke.training;
+        (t.envs, t.updates, t.val_every) =
+            (p.training.envs, p.training.updates, p.training.val_every);
+        assert_eq!(smoke, p);
         assert_eq!((p.input.height, p.input.width), (320, 384));
         // EQA's MultitaskCNN: 32 × 16 × 20 = 10240 features.
         assert_eq!(p.feature_size(), Some((32, 16, 20)));

@@ -15,6 +15,7 @@ use super::{Chooser, Played, play, shortest_actions};
 use crate::data::read_instances;
 use crate::device::DeviceSpec;
 use crate::learner::{self, Schedule, Task};
+use crate::precision::Precision;
 use crate::predict::load_model;
 use crate::train::checkpoint::{self, OptimizerState, Position};
 use crate::train::early_stop::EarlyStop;
@@ -48,6 +49,9 @@ pub struct PolicyTrainOptions {
     pub out: PathBuf,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: DeviceSpec,
+    /// Forward passes of the perception in fp32 or bf16 autocast (`--precision`).
+    #[serde(default)]
+    pub precision: Precision,
     /// libtorch intra-op threads (0: libtorch's default).
     pub threads: usize,
     /// Render workers, each with its own device.
@@ -241,15 +245,17 @@ pub fn build_env(
     workers: usize,
     renderer: RendererOptions,
     device: Device,
+    precision: Precision,
 ) -> Result<VecEnv> {
     let profile = evr_core::shards::Manifest::load_dir(data)?.profile;
-    let (vs, model, _) = load_model(perception, device)?;
+    let (vs, model, _) = load_model(perception, device, precision)?;
     VecEnv::new(
         EnvOptions {
             profile,
             workers,
             renderer,
             device,
+            precision,
             policy_input: cfg.input,
             reward: cfg.reward,
         },
@@ -616,6 +622,7 @@ fn fit(
         opts.workers,
         opts.renderer()?,
         device,
+        opts.precision,
     )?;
     let t_max = env.steps();
 

@@ -10,6 +10,7 @@ use super::reinforce::{build_env, load_policy};
 use super::{Chooser, play};
 use crate::data::read_instances;
 use crate::device::DeviceSpec;
+use crate::precision::Precision;
 use crate::{Error, Result};
 use evr_core::profile::Split;
 use evr_core::shards::manifest::sha256_file;
@@ -38,6 +39,8 @@ pub struct RolloutOptions {
     pub out: PathBuf,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: DeviceSpec,
+    /// Forward passes of the perception in fp32 or bf16 autocast (`--precision`).
+    pub precision: Precision,
     /// libtorch threads (0: default).
     pub threads: usize,
     /// Render workers.
@@ -97,6 +100,7 @@ pub fn rollout(o: &RolloutOptions) -> Result<RolloutReport> {
         o.workers,
         o.renderer.clone(),
         device,
+        o.precision,
     )?;
     std::fs::create_dir_all(&o.out).map_err(|e| io_err(&o.out, e))?;
 

@@ -19,6 +19,7 @@ use crate::device::DeviceSpec;
 use crate::learner::{self, Schedule, Task};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::{ModelConfig, StageConfig};
+use crate::precision::Precision;
 use crate::{Error, Result};
 use checkpoint::{OptimizerState, Position};
 use evr_core::profile::Split;
@@ -82,6 +83,9 @@ pub struct TrainOptions {
     pub weights: Option<PathBuf>,
     /// `cpu`, `cuda` or `cuda:N`.
     pub device: DeviceSpec,
+    /// Forward passes of the perception in fp32 or bf16 autocast (`--precision`).
+    #[serde(default)]
+    pub precision: Precision,
     /// libtorch intra-op threads and frame-decoding threads.
     pub threads: usize,
     /// Seed of the initialisation and the batch order.
@@ -319,7 +323,8 @@ impl Task for Perception {
 
     fn rescore(&mut self, best: &Path) -> Result<ValMetrics> {
         let vs = nn::VarStore::new(self.device);
-        let m = TemporalMaskRcnn::new(&vs, &self.cfg)?;
+        let mut m = TemporalMaskRcnn::new(&vs, &self.cfg)?;
+        m.set_precision(self.model.precision());
         checkpoint::load(best, &vs, None)?;
         validate::validate(&m, &self.val, self.device)
     }
@@ -345,7 +350,8 @@ fn fit(
 
     tch::manual_seed(opts.seed as i64);
     let vs = nn::VarStore::new(device);
-    let model = TemporalMaskRcnn::new(&vs, &cfg)?;
+    let mut model = TemporalMaskRcnn::new(&vs, &cfg)?;
+    model.set_precision(opts.precision);
     match (opts.stage, &opts.from, &opts.weights) {
         (_, Some(_), Some(_)) => {
             return Err(Error::Options {

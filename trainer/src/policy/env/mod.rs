@@ -18,6 +18,7 @@ pub use reward::{Score, score};
 
 use super::config::RewardWeights;
 use crate::model::config::{InputConfig, ModelConfig};
+use crate::precision::Precision;
 use crate::{Error, Result};
 use evr_core::actions::Action;
 use evr_core::canvas::Canvas;
@@ -75,6 +76,8 @@ pub struct EnvOptions {
     pub renderer: RendererOptions,
     /// Perception and policy device.
     pub device: Device,
+    /// The perception's precision (the policy network stays fp32).
+    pub precision: Precision,
     /// The policy's input size.
     pub policy_input: InputConfig,
     /// Reward weights.
