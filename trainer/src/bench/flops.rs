@@ -65,17 +65,20 @@ pub fn project(
     let gflop = 2.0 * frame.total() / 1e9;
     let n = |s: Split| f64::from(profile.split(s).total());
     let (train, val, test) = (n(Split::Train), n(Split::Val), n(Split::Test));
-    // Every view, passive ones included, runs T + 1 steps (frame 0 replicated for PP).
+    // A path runs T + 1 steps; PP trains and validates on frame 0 alone (the passive view),
+    // and its T + 1-step predictions replicate frame 0 (PP*), counted with the tables.
     let t1 = (profile.nav.steps + 1) as f64;
     let e1 = model.training.stage1.epochs as f64;
     let e3 = model.training.stage3.epochs as f64;
     let pt = &policy.training;
     let val_rounds = (pt.updates / pt.val_every.max(1)) as f64 + 1.0;
     let random = f64::from(profile.split(Split::Test).random_paths);
-    let stage1 = (train * t1 * e1, val * t1 * e1);
     let work = [
-        ("stage 1, passive (PP)", stage1),
-        ("stage 1, shortest paths (SP)", stage1),
+        ("stage 1, passive (PP)", (train * e1, val * e1)),
+        (
+            "stage 1, shortest paths (SP)",
+            (train * t1 * e1, val * t1 * e1),
+        ),
         (
             "stage 2, the policy",
             // The updates' episodes, the validation rounds, the two reference policies.
@@ -148,6 +151,9 @@ mod tests {
         // SP: 8,940 train instances × 11 frames × 12 epochs, three forward frames each.
         let sp = &p.steps[1];
         assert_eq!(sp.train_frames, 8940.0 * 11.0 * 12.0);
+        // PP: frame 0 alone.
+        assert_eq!(p.steps[0].train_frames, 8940.0 * 12.0);
+        assert_eq!(p.steps[0].forward_frames, 1113.0 * 12.0);
         let want = (3.0 * sp.train_frames + sp.forward_frames) * p.frame_gflop / 1e6;
         assert!((sp.pflop - want).abs() < 1e-9 * want);
         let sum: f64 = p.steps.iter().map(|s| s.hours).sum();
