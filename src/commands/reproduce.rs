@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 /// Arguments of `evr reproduce`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Profile (name): `quick`, `ci` or `paper` (its model and policy configs are
+    /// Profile (name): `quick`, `ci`, `paper-smoke` or `paper` (its model and policy configs are
     /// manifests/models/<name>.json and manifests/policies/<name>.json).
     #[arg(long, default_value = "quick")]
     profile: String,
