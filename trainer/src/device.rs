@@ -36,18 +36,28 @@ pub fn ops_threads_here(n: i32) -> bool {
         // libtorch sets a thread's OpenMP count lazily, at the thread's first parallel op,
         // from the process-wide `tch::set_num_threads`; have that happen first, then override.
         let _ = tch::get_num_threads();
-        // SAFETY: dlsym with RTLD_DEFAULT and a NUL-terminated name has no preconditions.
-        let sym = unsafe { libc::dlsym(libc::RTLD_DEFAULT, c"omp_set_num_threads".as_ptr()) };
-        if sym.is_null() {
-            return false;
-        }
         // SAFETY: `omp_set_num_threads` has this C signature in every OpenMP runtime.
-        let set: extern "C" fn(libc::c_int) = unsafe { std::mem::transmute(sym) };
-        set(n);
-        true
+        let set: Option<extern "C" fn(libc::c_int)> =
+            unsafe { loaded_function(c"omp_set_num_threads") };
+        set.map(|set| set(n)).is_some()
     }
     #[cfg(not(unix))]
     false
+}
+
+/// The function `name` of the libraries this process has loaded (libtorch, its OpenMP), as the
+/// function-pointer type `F`; None where no loaded library has it.
+///
+/// # Safety
+/// `F` must be a function-pointer type with the symbol's real signature.
+#[cfg(unix)]
+pub(crate) unsafe fn loaded_function<F: Copy>(name: &std::ffi::CStr) -> Option<F> {
+    const { assert!(size_of::<F>() == size_of::<*mut libc::c_void>()) };
+    // SAFETY: dlsym with RTLD_DEFAULT and a NUL-terminated name has no preconditions.
+    let sym = unsafe { libc::dlsym(libc::RTLD_DEFAULT, name.as_ptr()) };
+    // SAFETY: a non-null symbol of a function, as a pointer of the same size (the caller vouches
+    // for the signature).
+    (!sym.is_null()).then(|| unsafe { std::mem::transmute_copy::<*mut libc::c_void, F>(&sym) })
 }
 
 /// Largest allocation glibc serves from its heaps rather than a fresh mapping (its maximum).

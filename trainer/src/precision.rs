@@ -6,9 +6,10 @@
 //! tch 0.26 wraps only the CUDA autocast switch, in fp16. libtorch's device-typed switches and
 //! its dtype setter (`at::autocast::set_autocast_enabled`/`set_autocast_dtype`) are C++
 //! functions torch-sys does not wrap, so they are looked up in the loaded libtorch by their
-//! Itanium names (as [`crate::device::ops_threads_here`] looks up OpenMP's). Autocast state is
-//! per thread in libtorch, so a guard on one thread leaves the others in fp32.
+//! Itanium names ([`crate::device::loaded_function`], which also finds OpenMP's). Autocast
+//! state is per thread in libtorch, so a guard on one thread leaves the others in fp32.
 
+use crate::device::loaded_function;
 use crate::{Error, Result};
 use std::sync::OnceLock;
 use tch::Device;
@@ -62,51 +63,31 @@ struct Api {
     clear_cache: extern "C" fn(),
 }
 
-fn lookup(name: &std::ffi::CStr) -> Option<*mut libc::c_void> {
-    // SAFETY: dlsym with RTLD_DEFAULT and a NUL-terminated name has no preconditions.
-    let sym = unsafe { libc::dlsym(libc::RTLD_DEFAULT, name.as_ptr()) };
-    (!sym.is_null()).then_some(sym)
-}
-
 fn api() -> Option<&'static Api> {
     static API: OnceLock<Option<Api>> = OnceLock::new();
     API.get_or_init(|| {
         // Make sure libtorch is loaded and initialised before looking into it.
         let _ = tch::get_num_threads();
-        let is_enabled = lookup(c"_ZN2at8autocast19is_autocast_enabledEN3c1010DeviceTypeE")?;
-        let set_enabled = lookup(c"_ZN2at8autocast20set_autocast_enabledEN3c1010DeviceTypeEb")?;
-        let get_dtype = lookup(c"_ZN2at8autocast18get_autocast_dtypeEN3c1010DeviceTypeE")?;
-        let set_dtype =
-            lookup(c"_ZN2at8autocast18set_autocast_dtypeEN3c1010DeviceTypeENS1_10ScalarTypeE")?;
-        let inc = lookup(c"_ZN2at8autocast17increment_nestingEv")?;
-        let dec = lookup(c"_ZN2at8autocast17decrement_nestingEv")?;
-        let clear = lookup(c"_ZN2at8autocast11clear_cacheEv")?;
         // SAFETY: these are the C++ signatures of libtorch's `at::autocast` functions
         // (ATen/autocast_mode.h); `DeviceType` and `ScalarType` are `int8_t` enums, passed as
         // such by the Itanium C++ ABI, and C++ `bool` is Rust's `bool`.
         unsafe {
             Some(Api {
-                is_enabled: std::mem::transmute::<*mut libc::c_void, extern "C" fn(i8) -> bool>(
-                    is_enabled,
-                ),
-                set_enabled: std::mem::transmute::<*mut libc::c_void, extern "C" fn(i8, bool)>(
-                    set_enabled,
-                ),
-                get_dtype: std::mem::transmute::<*mut libc::c_void, extern "C" fn(i8) -> i8>(
-                    get_dtype,
-                ),
-                set_dtype: std::mem::transmute::<*mut libc::c_void, extern "C" fn(i8, i8)>(
-                    set_dtype,
-                ),
-                increment_nesting: std::mem::transmute::<
-                    *mut libc::c_void,
-                    extern "C" fn() -> libc::c_int,
-                >(inc),
-                decrement_nesting: std::mem::transmute::<
-                    *mut libc::c_void,
-                    extern "C" fn() -> libc::c_int,
-                >(dec),
-                clear_cache: std::mem::transmute::<*mut libc::c_void, extern "C" fn()>(clear),
+                is_enabled: loaded_function(
+                    c"_ZN2at8autocast19is_autocast_enabledEN3c1010DeviceTypeE",
+                )?,
+                set_enabled: loaded_function(
+                    c"_ZN2at8autocast20set_autocast_enabledEN3c1010DeviceTypeEb",
+                )?,
+                get_dtype: loaded_function(
+                    c"_ZN2at8autocast18get_autocast_dtypeEN3c1010DeviceTypeE",
+                )?,
+                set_dtype: loaded_function(
+                    c"_ZN2at8autocast18set_autocast_dtypeEN3c1010DeviceTypeENS1_10ScalarTypeE",
+                )?,
+                increment_nesting: loaded_function(c"_ZN2at8autocast17increment_nestingEv")?,
+                decrement_nesting: loaded_function(c"_ZN2at8autocast17decrement_nestingEv")?,
+                clear_cache: loaded_function(c"_ZN2at8autocast11clear_cacheEv")?,
             })
         }
     })
