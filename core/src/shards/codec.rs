@@ -150,26 +150,8 @@ pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<(
     };
     #[cfg(feature = "turbojpeg")]
     if sniff(bytes) == Some(ImageFormat::Jpeg) {
-        thread_local! {
-            static DEC: std::cell::RefCell<Option<turbojpeg::Decompressor>> =
-                const { std::cell::RefCell::new(None) };
-        }
-        return DEC.with(|d| {
-            let mut d = d.borrow_mut();
-            if d.is_none() {
-                *d = Some(turbojpeg::Decompressor::new().map_err(|e| img_err("decode", e))?);
-            }
-            let Some(dec) = d.as_mut() else {
-                return Err(img_err("decode", "no decompressor"));
-            };
-            // libjpeg-turbo's own header read: the image crate's parses every Huffman table,
-            // ~1 % of the loader's CPU at paper size.
-            let header = dec.read_header(bytes).map_err(|e| img_err("decode", e))?;
-            let dims = (u32::try_from(header.width), u32::try_from(header.height));
-            let (Ok(fw), Ok(fh)) = dims else {
-                return Err(img_err("decode", "frame size overflows u32"));
-            };
-            check((fw, fh))?;
+        return with_turbo(|dec| {
+            check(turbo_dimensions(dec, bytes)?)?;
             let image = turbojpeg::Image {
                 pixels: out,
                 width: w as usize,
@@ -185,6 +167,81 @@ pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<(
     let (_, _, rgb) = decode_rgb(bytes)?;
     out.copy_from_slice(&rgb);
     Ok(())
+}
+
+/// Runs `f` with this thread's libjpeg-turbo decompressor (created on first use).
+#[cfg(feature = "turbojpeg")]
+fn with_turbo<R>(f: impl FnOnce(&mut turbojpeg::Decompressor) -> Result<R>) -> Result<R> {
+    thread_local! {
+        static DEC: std::cell::RefCell<Option<turbojpeg::Decompressor>> =
+            const { std::cell::RefCell::new(None) };
+    }
+    DEC.with(|d| {
+        let mut d = d.borrow_mut();
+        if d.is_none() {
+            *d = Some(turbojpeg::Decompressor::new().map_err(|e| img_err("decode", e))?);
+        }
+        let Some(dec) = d.as_mut() else {
+            return Err(img_err("decode", "no decompressor"));
+        };
+        f(dec)
+    })
+}
+
+/// `(width, height)` from libjpeg-turbo's own header read: the image crate's parses every
+/// Huffman table, ~1 % of the loader's CPU at paper size.
+#[cfg(feature = "turbojpeg")]
+fn turbo_dimensions(dec: &mut turbojpeg::Decompressor, bytes: &[u8]) -> Result<(u32, u32)> {
+    let header = dec.read_header(bytes).map_err(|e| img_err("decode", e))?;
+    match (u32::try_from(header.width), u32::try_from(header.height)) {
+        (Ok(fw), Ok(fh)) => Ok((fw, fh)),
+        _ => Err(img_err("decode", "frame size overflows u32")),
+    }
+}
+
+/// Checks that JPEG or PNG bytes are a `w × h` image that decodes without error or warning,
+/// every byte of its entropy-coded data. With libjpeg-turbo a JPEG is decoded at 1/8 scale:
+/// every coefficient is still Huffman-decoded, but the inverse DCT keeps only the DC terms and
+/// the colour conversion touches 1/64 of the pixels, which makes `evr verify`'s frame check
+/// several times cheaper than a full decode (`docs/benchmarks.md`). Other formats and builds
+/// decode fully.
+pub fn check_decodes(bytes: &[u8], w: u32, h: u32) -> Result<()> {
+    let check = |(fw, fh): (u32, u32)| {
+        if (fw, fh) == (w, h) {
+            Ok(())
+        } else {
+            Err(img_err(
+                "decode",
+                format!("frame is {fw}x{fh}, expected {w}x{h}"),
+            ))
+        }
+    };
+    #[cfg(feature = "turbojpeg")]
+    if sniff(bytes) == Some(ImageFormat::Jpeg) {
+        thread_local! {
+            static BUF: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        return with_turbo(|dec| {
+            check(turbo_dimensions(dec, bytes)?)?;
+            // libjpeg-turbo picks the largest scale that fits the output: 1/8 for ⌈w/8⌉×⌈h/8⌉.
+            let (sw, sh) = (w.div_ceil(8) as usize, h.div_ceil(8) as usize);
+            BUF.with(|b| {
+                let mut b = b.borrow_mut();
+                b.resize(sw * sh * 3, 0);
+                let image = turbojpeg::Image {
+                    pixels: &mut b[..],
+                    width: sw,
+                    pitch: sw * 3,
+                    height: sh,
+                    format: turbojpeg::PixelFormat::RGB,
+                };
+                dec.decompress(bytes, image)
+                    .map_err(|e| img_err("decode", e))
+            })
+        });
+    }
+    let (fw, fh, _) = decode_rgb(bytes)?;
+    check((fw, fh))
 }
 
 /// Reads only the header: `(width, height)` of JPEG or PNG bytes.
@@ -297,6 +354,35 @@ mod tests {
         j.truncate(j.len() / 2);
         let _ = decode_rgb(&j); // may decode partially, must not panic
     }
+
+    /// Verify's check accepts a frame of the right size (also one whose sides are not
+    /// multiples of 8, where the 1/8-scale decode rounds up) and rejects another size and a
+    /// truncated stream, as the full decode does.
+    #[test]
+    fn check_decodes_agrees_with_the_full_decode() {
+        for (w, h) in [(37, 29), (64, 48)] {
+            let px = test_pattern(w, h, 3);
+            let j = encode_jpeg(&px, w, h, 90).unwrap();
+            check_decodes(&j, w, h).unwrap();
+            assert!(check_decodes(&j, w + 1, h).is_err());
+            let mut full = vec![0u8; (w * h * 3) as usize];
+            decode_rgb_into(&j, w, h, &mut full).unwrap();
+            let mut cut = j.clone();
+            cut.truncate(j.len() * 2 / 3);
+            assert_eq!(
+                check_decodes(&cut, w, h).is_err(),
+                decode_rgb_into(&cut, w, h, &mut full).is_err()
+            );
+            #[cfg(feature = "turbojpeg")]
+            assert!(
+                check_decodes(&cut, w, h).is_err(),
+                "a truncated JPEG passed"
+            );
+            let p = encode_png(&px, w, h).unwrap();
+            check_decodes(&p, w, h).unwrap();
+            assert!(check_decodes(&p, w, h + 1).is_err());
+        }
+    }
 }
 
 /// One codec measurement of [`bench_codecs`].
@@ -357,6 +443,25 @@ pub fn bench_codecs(w: u32, h: u32, n: usize) -> Result<Vec<CodecTiming>> {
             codec: name.to_string(),
             kb: 0.0,
             ms: t.elapsed().as_secs_f64() * 1000.0 / n as f64,
+        });
+    }
+    // The loader's decode (libjpeg-turbo into a buffer) and verify's check of the same frame.
+    let mut buf = vec![0u8; w as usize * h as usize * 3];
+    let t = Instant::now();
+    for _ in 0..n {
+        decode_rgb_into(&j, w, h, &mut buf)?;
+    }
+    let full = t.elapsed().as_secs_f64() * 1000.0 / n as f64;
+    let t = Instant::now();
+    for _ in 0..n {
+        check_decodes(&j, w, h)?;
+    }
+    let checked = t.elapsed().as_secs_f64() * 1000.0 / n as f64;
+    for (name, ms) in [("decode jpeg into", full), ("check jpeg (verify)", checked)] {
+        out.push(CodecTiming {
+            codec: name.to_string(),
+            kb: 0.0,
+            ms,
         });
     }
     Ok(out)

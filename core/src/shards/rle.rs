@@ -179,6 +179,67 @@ impl Rle {
             .sum())
     }
 
+    /// The mask's 1-runs as half-open column-major pixel ranges `(start, end)`, in order.
+    pub fn ones(&self) -> Result<Vec<(u64, u64)>> {
+        let runs = self.runs()?;
+        let mut out: Vec<(u64, u64)> = Vec::with_capacity(runs.len() / 2);
+        let mut pos = 0u64;
+        for (i, &r) in runs.iter().enumerate() {
+            let r = r as u64;
+            if i % 2 == 1 && r > 0 {
+                // A zero-length 0-run (legal, if unusual) joins two 1-runs into one range.
+                match out.last_mut() {
+                    Some(last) if last.1 == pos => last.1 = pos + r,
+                    _ => out.push((pos, pos + r)),
+                }
+            }
+            pos += r;
+        }
+        Ok(out)
+    }
+
+    /// The first pixel `(x, y)` of `inner` (column-major order) that this mask does not cover
+    /// when `inner`'s pixel (0, 0) is this mask's `(offset, offset)`; None when it covers all of
+    /// `inner`. Walks both masks' runs once, without decoding either.
+    pub fn first_uncovered(&self, inner: &Rle, offset: u32) -> Result<Option<(u32, u32)>> {
+        let (ih, iw) = (inner.height() as u64, inner.width() as u64);
+        let (oh, o) = (self.height() as u64, offset as u64);
+        if ih + o > oh || iw + o > self.width() as u64 {
+            return Err(rle_err(format!(
+                "a {iw}×{ih} mask at offset {o} does not fit in {}×{oh}",
+                self.width()
+            )));
+        }
+        let outer = self.ones()?;
+        let mut k = 0usize;
+        for (s, e) in inner.ones()? {
+            // One piece per column the run touches; pieces map to contiguous outer ranges in
+            // increasing order, so the outer runs are walked once.
+            let mut p = s;
+            while p < e {
+                let (x, y0) = (p / ih, p % ih);
+                let y1 = (y0 + (e - p)).min(ih);
+                let (a0, a1) = ((x + o) * oh + y0 + o, (x + o) * oh + y1 + o);
+                while k < outer.len() && outer[k].1 <= a0 {
+                    k += 1;
+                }
+                // Outer runs are maximal, so a covered range lies inside one of them.
+                let miss = match outer.get(k) {
+                    Some(&(r0, _)) if r0 > a0 => Some(a0),
+                    Some(&(_, r1)) if r1 < a1 => Some(r1),
+                    Some(_) => None,
+                    None => Some(a0),
+                };
+                if let Some(m) = miss {
+                    let (ax, ay) = (m / oh, m % oh);
+                    return Ok(Some(((ax - o) as u32, (ay - o) as u32)));
+                }
+                p += y1 - y0;
+            }
+        }
+        Ok(None)
+    }
+
     /// Tight pixel box `[x0, y0, x1, y1]` (exclusive ends, mask coordinates) without decoding;
     /// None for an empty mask.
     pub fn bbox(&self) -> Result<Option<crate::bbox::PixelBox>> {
@@ -243,6 +304,16 @@ mod tests {
     }
 
     #[test]
+    fn first_uncovered_joins_runs_split_by_an_empty_zero_run_and_checks_the_fit() {
+        // 3×4 outer: runs 0, 6, 0, 6 (all ones, written as two 1-runs); inner 1×2 at offset 1.
+        let outer = Rle::from_runs(&[0, 6, 0, 6], 3, 4);
+        let inner = Rle::from_runs(&[0, 2], 1, 2);
+        assert_eq!(outer.ones().unwrap(), vec![(0, 12)]);
+        assert_eq!(outer.first_uncovered(&inner, 1).unwrap(), None);
+        assert!(outer.first_uncovered(&inner, 3).is_err());
+    }
+
+    #[test]
     fn rejects_garbage() {
         let bad = |c: &str, w, h| Rle {
             size: [h, w],
@@ -281,6 +352,41 @@ mod tests {
             prop_assert_eq!(rle.bbox().unwrap().map(|b| b.to_array()), Some([x0, y0, x1, y1].map(|v| v as f32)));
             prop_assert_eq!(rle.area().unwrap(), ((x1 - x0) * (y1 - y0)) as u64);
             prop_assert_eq!(rle.decode().unwrap(), mask);
+        }
+
+        /// The run walk names the same pixel as a brute-force scan of the decoded masks in
+        /// column-major order, for outer masks that cover the inner one, or all but some pixels.
+        #[test]
+        fn first_uncovered_is_the_brute_force_one(
+            w in 1usize..20, h in 1usize..20, o in 0usize..4, seed in any::<u64>(),
+            density in 0u8..4, holes in 0usize..3,
+        ) {
+            let mut s = seed | 1;
+            let mut next = move || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; s };
+            let inner: Vec<u8> = (0..w * h).map(|_| match density {
+                0 => 0, 3 => 1, d => ((next() % 4) < d as u64) as u8,
+            }).collect();
+            let (ow, oh) = (w + 2 * o, h + 2 * o);
+            let mut outer: Vec<u8> = (0..ow * oh).map(|_| (next() % 3 == 0) as u8).collect();
+            for y in 0..h { for x in 0..w {
+                if inner[y * w + x] != 0 { outer[(y + o) * ow + x + o] = 1; }
+            } }
+            for _ in 0..holes {
+                let (x, y) = (next() as usize % w, next() as usize % h);
+                outer[(y + o) * ow + x + o] = 0;
+            }
+            let mut want = None;
+            'scan: for x in 0..w { for y in 0..h {
+                if inner[y * w + x] != 0 && outer[(y + o) * ow + x + o] == 0 {
+                    want = Some((x as u32, y as u32));
+                    break 'scan;
+                }
+            } }
+            let (ri, ro) = (
+                Rle::encode(&inner, w as u32, h as u32).unwrap(),
+                Rle::encode(&outer, ow as u32, oh as u32).unwrap(),
+            );
+            prop_assert_eq!(ro.first_uncovered(&ri, o as u32).unwrap(), want);
         }
 
         #[test]

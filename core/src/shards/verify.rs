@@ -161,19 +161,10 @@ pub fn check_instance(r: &InstanceRecord, p: &Profile) -> std::result::Result<()
     Ok(())
 }
 
-/// Decodes a whole frame (every byte of the entropy-coded data) into a per-thread buffer with
-/// the loader's decoder (libjpeg-turbo when built with it); on failure the slower general
-/// decoder says what is wrong (another size, or the decoder's message).
+/// Checks that a frame decodes (every byte of the entropy-coded data, [`codec::check_decodes`])
+/// to the camera's size; on failure the general decoder says what is wrong when it can.
 fn check_frame(bytes: &[u8], w: u32, h: u32) -> std::result::Result<(), String> {
-    thread_local! {
-        static BUF: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
-    }
-    let fast = BUF.with(|b| {
-        let mut b = b.borrow_mut();
-        b.resize(w as usize * h as usize * 3, 0);
-        codec::decode_rgb_into(bytes, w, h, &mut b)
-    });
-    let Err(fast) = fast else {
+    let Err(fast) = codec::check_decodes(bytes, w, h) else {
         return Ok(());
     };
     let (iw, ih, _) = codec::decode_rgb(bytes).map_err(|e| format!(": {e}"))?;
@@ -229,7 +220,7 @@ pub fn check_episode(r: &EpisodeRecord, p: &Profile) -> std::result::Result<(), 
         return Err(format!("distance_m[{j}] = {d} is not a distance"));
     }
     let (w, h) = (cam.width, cam.height);
-    let (cw, ch, b) = (cam.canvas_width(), cam.canvas_height(), cam.border);
+    let (cw, ch) = (cam.canvas_width(), cam.canvas_height());
     for j in 0..=t {
         check_frame(&r.frames[j].bytes, w, h).map_err(|e| format!("frames[{j}]{e}"))?;
         let vm = &r.visible_mask[j];
@@ -246,22 +237,17 @@ pub fn check_episode(r: &EpisodeRecord, p: &Profile) -> std::result::Result<(), 
                 am.size
             ));
         }
-        let v = vm.decode().map_err(|e| format!("visible_mask[{j}]: {e}"))?;
-        let a = am.decode().map_err(|e| format!("amodal_mask[{j}]: {e}"))?;
-        let (w, cw, b) = (w as usize, cw as usize, b as usize);
-        let mut va = 0u64;
-        for (i, &px) in v.iter().enumerate() {
-            if px != 0 {
-                va += 1;
-                let (x, y) = (i % w, i / w);
-                if a[(y + b) * cw + x + b] == 0 {
-                    return Err(format!(
-                        "visible_mask[{j}] pixel ({x}, {y}) lies outside the amodal mask"
-                    ));
-                }
-            }
+        // On the runs, without decoding: the masks are most of a frame's checking cost.
+        let uncovered = am
+            .first_uncovered(vm, cam.border)
+            .map_err(|e| format!("visible_mask[{j}] in amodal_mask[{j}]: {e}"))?;
+        if let Some((x, y)) = uncovered {
+            return Err(format!(
+                "visible_mask[{j}] pixel ({x}, {y}) lies outside the amodal mask"
+            ));
         }
-        let aa = a.iter().filter(|&&x| x != 0).count() as u64;
+        let va = vm.area().map_err(|e| format!("visible_mask[{j}]: {e}"))?;
+        let aa = am.area().map_err(|e| format!("amodal_mask[{j}]: {e}"))?;
         let vbox = mask_box(vm, 0).map_err(|e| e.to_string())?;
         let abox = mask_box(am, cam.border).map_err(|e| e.to_string())?;
         if vbox != r.visible_box[j] {
