@@ -138,16 +138,7 @@ pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<(
             format!("buffer of {} bytes for a {w}x{h} RGB image", out.len()),
         ));
     }
-    let check = |(fw, fh): (u32, u32)| {
-        if (fw, fh) == (w, h) {
-            Ok(())
-        } else {
-            Err(img_err(
-                "decode",
-                format!("frame is {fw}x{fh}, expected {w}x{h}"),
-            ))
-        }
-    };
+    let check = |found| expect_size(found, w, h);
     #[cfg(feature = "turbojpeg")]
     if sniff(bytes) == Some(ImageFormat::Jpeg) {
         return with_turbo(|dec| {
@@ -167,6 +158,18 @@ pub fn decode_rgb_into(bytes: &[u8], w: u32, h: u32, out: &mut [u8]) -> Result<(
     let (_, _, rgb) = decode_rgb(bytes)?;
     out.copy_from_slice(&rgb);
     Ok(())
+}
+
+/// Ok when a frame's `(width, height)` is the expected `w × h`.
+fn expect_size((fw, fh): (u32, u32), w: u32, h: u32) -> Result<()> {
+    if (fw, fh) == (w, h) {
+        Ok(())
+    } else {
+        Err(img_err(
+            "decode",
+            format!("frame is {fw}x{fh}, expected {w}x{h}"),
+        ))
+    }
 }
 
 /// Runs `f` with this thread's libjpeg-turbo decompressor (created on first use).
@@ -203,19 +206,10 @@ fn turbo_dimensions(dec: &mut turbojpeg::Decompressor, bytes: &[u8]) -> Result<(
 /// every byte of its entropy-coded data. With libjpeg-turbo a JPEG is decoded at 1/8 scale:
 /// every coefficient is still Huffman-decoded, but the inverse DCT keeps only the DC terms and
 /// the colour conversion touches 1/64 of the pixels, which makes `evr verify`'s frame check
-/// several times cheaper than a full decode (`docs/benchmarks.md`). Other formats and builds
+/// about half the cost of a full decode (`docs/generate.md`). Other formats and builds
 /// decode fully.
 pub fn check_decodes(bytes: &[u8], w: u32, h: u32) -> Result<()> {
-    let check = |(fw, fh): (u32, u32)| {
-        if (fw, fh) == (w, h) {
-            Ok(())
-        } else {
-            Err(img_err(
-                "decode",
-                format!("frame is {fw}x{fh}, expected {w}x{h}"),
-            ))
-        }
-    };
+    let check = |found| expect_size(found, w, h);
     #[cfg(feature = "turbojpeg")]
     if sniff(bytes) == Some(ImageFormat::Jpeg) {
         thread_local! {
