@@ -170,49 +170,92 @@ impl Rle {
 
     /// Number of pixels inside the mask (no decoding).
     pub fn area(&self) -> Result<u64> {
-        Ok(self
-            .runs()?
-            .iter()
-            .skip(1)
-            .step_by(2)
-            .map(|&r| r as u64)
-            .sum())
+        Ok(self.ones()?.area())
     }
 
-    /// The mask's 1-runs as half-open column-major pixel ranges `(start, end)`, in order.
-    pub fn ones(&self) -> Result<Vec<(u64, u64)>> {
+    /// The mask's 1-runs, parsed once: area, box and coverage are computed from them.
+    pub fn ones(&self) -> Result<Ones> {
         let runs = self.runs()?;
-        let mut out: Vec<(u64, u64)> = Vec::with_capacity(runs.len() / 2);
+        let mut ranges: Vec<(u64, u64)> = Vec::with_capacity(runs.len() / 2);
         let mut pos = 0u64;
         for (i, &r) in runs.iter().enumerate() {
             let r = r as u64;
             if i % 2 == 1 && r > 0 {
                 // A zero-length 0-run (legal, if unusual) joins two 1-runs into one range.
-                match out.last_mut() {
+                match ranges.last_mut() {
                     Some(last) if last.1 == pos => last.1 = pos + r,
-                    _ => out.push((pos, pos + r)),
+                    _ => ranges.push((pos, pos + r)),
                 }
             }
             pos += r;
         }
-        Ok(out)
+        Ok(Ones {
+            ranges,
+            height: self.height() as u64,
+            width: self.width() as u64,
+        })
+    }
+
+    /// The first pixel of `inner` this mask does not cover ([`Ones::first_uncovered`]).
+    pub fn first_uncovered(&self, inner: &Rle, offset: u32) -> Result<Option<(u32, u32)>> {
+        self.ones()?.first_uncovered(&inner.ones()?, offset)
+    }
+
+    /// Tight pixel box `[x0, y0, x1, y1]` (exclusive ends, mask coordinates) without decoding;
+    /// None for an empty mask.
+    pub fn bbox(&self) -> Result<Option<crate::bbox::PixelBox>> {
+        Ok(self.ones()?.bbox())
+    }
+}
+
+/// A mask's 1-runs as half-open column-major pixel ranges `(start, end)`, in order and
+/// maximal, with the mask's size.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Ones {
+    /// The ranges.
+    pub ranges: Vec<(u64, u64)>,
+    height: u64,
+    width: u64,
+}
+
+impl Ones {
+    /// Number of pixels inside the mask.
+    pub fn area(&self) -> u64 {
+        self.ranges.iter().map(|(s, e)| e - s).sum()
+    }
+
+    /// Tight pixel box `[x0, y0, x1, y1]` (exclusive ends, mask coordinates); None if empty.
+    pub fn bbox(&self) -> Option<crate::bbox::PixelBox> {
+        let h = self.height;
+        let (mut x0, mut y0, mut x1, mut y1) = (u64::MAX, u64::MAX, 0u64, 0u64);
+        for &(s, e) in &self.ranges {
+            let e = e - 1;
+            let (xs, xe) = (s / h, e / h);
+            let (ys, ye) = if xs == xe { (s % h, e % h) } else { (0, h - 1) };
+            x0 = x0.min(xs);
+            x1 = x1.max(xe + 1);
+            y0 = y0.min(ys);
+            y1 = y1.max(ye + 1);
+        }
+        (!self.ranges.is_empty())
+            .then(|| crate::bbox::PixelBox::new(x0 as f32, y0 as f32, x1 as f32, y1 as f32))
     }
 
     /// The first pixel `(x, y)` of `inner` (column-major order) that this mask does not cover
     /// when `inner`'s pixel (0, 0) is this mask's `(offset, offset)`; None when it covers all of
-    /// `inner`. Walks both masks' runs once, without decoding either.
-    pub fn first_uncovered(&self, inner: &Rle, offset: u32) -> Result<Option<(u32, u32)>> {
-        let (ih, iw) = (inner.height() as u64, inner.width() as u64);
-        let (oh, o) = (self.height() as u64, offset as u64);
-        if ih + o > oh || iw + o > self.width() as u64 {
+    /// `inner`. Walks both masks' runs once.
+    pub fn first_uncovered(&self, inner: &Ones, offset: u32) -> Result<Option<(u32, u32)>> {
+        let (ih, iw) = (inner.height, inner.width);
+        let (oh, o) = (self.height, offset as u64);
+        if ih + o > oh || iw + o > self.width {
             return Err(rle_err(format!(
                 "a {iw}×{ih} mask at offset {o} does not fit in {}×{oh}",
-                self.width()
+                self.width
             )));
         }
-        let outer = self.ones()?;
+        let outer = &self.ranges;
         let mut k = 0usize;
-        for (s, e) in inner.ones()? {
+        for &(s, e) in &inner.ranges {
             // One piece per column the run touches; pieces map to contiguous outer ranges in
             // increasing order, so the outer runs are walked once.
             let mut p = s;
@@ -238,31 +281,6 @@ impl Rle {
             }
         }
         Ok(None)
-    }
-
-    /// Tight pixel box `[x0, y0, x1, y1]` (exclusive ends, mask coordinates) without decoding;
-    /// None for an empty mask.
-    pub fn bbox(&self) -> Result<Option<crate::bbox::PixelBox>> {
-        let runs = self.runs()?;
-        let h = self.size[0] as u64;
-        let (mut x0, mut y0, mut x1, mut y1) = (u64::MAX, u64::MAX, 0u64, 0u64);
-        let mut pos = 0u64;
-        let mut any = false;
-        for (i, &r) in runs.iter().enumerate() {
-            let r = r as u64;
-            if i % 2 == 1 && r > 0 {
-                any = true;
-                let (s, e) = (pos, pos + r - 1);
-                let (xs, xe) = (s / h, e / h);
-                let (ys, ye) = if xs == xe { (s % h, e % h) } else { (0, h - 1) };
-                x0 = x0.min(xs);
-                x1 = x1.max(xe + 1);
-                y0 = y0.min(ys);
-                y1 = y1.max(ye + 1);
-            }
-            pos += r;
-        }
-        Ok(any.then(|| crate::bbox::PixelBox::new(x0 as f32, y0 as f32, x1 as f32, y1 as f32)))
     }
 }
 
@@ -308,7 +326,7 @@ mod tests {
         // 3×4 outer: runs 0, 6, 0, 6 (all ones, written as two 1-runs); inner 1×2 at offset 1.
         let outer = Rle::from_runs(&[0, 6, 0, 6], 3, 4);
         let inner = Rle::from_runs(&[0, 2], 1, 2);
-        assert_eq!(outer.ones().unwrap(), vec![(0, 12)]);
+        assert_eq!(outer.ones().unwrap().ranges, vec![(0, 12)]);
         assert_eq!(outer.first_uncovered(&inner, 1).unwrap(), None);
         assert!(outer.first_uncovered(&inner, 3).is_err());
     }

@@ -3,7 +3,7 @@
 use super::codec;
 use super::manifest::Manifest;
 use super::read::ShardReader;
-use super::rle::Rle;
+use super::rle::{Ones, Rle};
 use super::schema::{Difficulty, EpisodeRecord, InstanceRecord, PathKind, PixelBox, Table};
 use crate::actions::Action;
 use crate::error::{Error, Result};
@@ -37,8 +37,13 @@ impl Verify for EpisodeRecord {
 /// The box `[x0, y0, x1, y1]` (image coordinates) of a mask whose pixel (0, 0) is image pixel
 /// (−offset, −offset): offset 0 for visible masks, `border` for amodal ones; `[0; 4]` if empty.
 pub fn mask_box(rle: &Rle, offset: u32) -> Result<PixelBox> {
+    Ok(ones_box(&rle.ones()?, offset))
+}
+
+/// [`mask_box`] of already-parsed runs.
+fn ones_box(ones: &Ones, offset: u32) -> PixelBox {
     let o = offset as f32;
-    Ok(rle.bbox()?.map_or(PixelBox::EMPTY, |b| b.shifted(-o, -o)))
+    ones.bbox().map_or(PixelBox::EMPTY, |b| b.shifted(-o, -o))
 }
 
 /// Visibility as stored: visible px / amodal px, 0 when the amodal mask is empty.
@@ -237,19 +242,21 @@ pub fn check_episode(r: &EpisodeRecord, p: &Profile) -> std::result::Result<(), 
                 am.size
             ));
         }
-        // On the runs, without decoding: the masks are most of a frame's checking cost.
-        let uncovered = am
-            .first_uncovered(vm, cam.border)
+        // On the runs, parsed once per mask, without decoding: the masks are most of a
+        // frame's checking cost.
+        let vo = vm.ones().map_err(|e| format!("visible_mask[{j}]: {e}"))?;
+        let ao = am.ones().map_err(|e| format!("amodal_mask[{j}]: {e}"))?;
+        let uncovered = ao
+            .first_uncovered(&vo, cam.border)
             .map_err(|e| format!("visible_mask[{j}] in amodal_mask[{j}]: {e}"))?;
         if let Some((x, y)) = uncovered {
             return Err(format!(
                 "visible_mask[{j}] pixel ({x}, {y}) lies outside the amodal mask"
             ));
         }
-        let va = vm.area().map_err(|e| format!("visible_mask[{j}]: {e}"))?;
-        let aa = am.area().map_err(|e| format!("amodal_mask[{j}]: {e}"))?;
-        let vbox = mask_box(vm, 0).map_err(|e| e.to_string())?;
-        let abox = mask_box(am, cam.border).map_err(|e| e.to_string())?;
+        let (va, aa) = (vo.area(), ao.area());
+        let vbox = ones_box(&vo, 0);
+        let abox = ones_box(&ao, cam.border);
         if vbox != r.visible_box[j] {
             return Err(format!(
                 "visible_box[{j}] {:?} but the mask's box is {vbox:?}",
