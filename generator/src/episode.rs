@@ -47,7 +47,22 @@ pub fn render_episode(
 ) -> Result<EpisodeRecord> {
     let traj = world.trajectory(spec.start, spec.actions);
     let obj = world.object(spec.object_id)?;
-    let frames = renderer.render_batch(scene, &world.camera, &traj.poses, Some(spec.object_id))?;
+    let cam = &world.camera;
+    let poses = traj.poses.clone();
+    renderer.with_frames(scene, cam, &poses, spec.object_id, |frames| {
+        encode_episode(world, shards, spec, traj, obj.center, frames)
+    })?
+}
+
+/// The shard record of `spec`'s rendered `frames`.
+fn encode_episode(
+    world: &World,
+    shards: &ShardConfig,
+    spec: &EpisodeSpec,
+    traj: crate::world::Trajectory,
+    target_centre: [f32; 2],
+    frames: &[crate::render::Frame],
+) -> Result<EpisodeRecord> {
     let episode_id = spec.episode_id();
     let ext = codec::extension(shards.image_format);
     let n = frames.len();
@@ -62,7 +77,7 @@ pub fn render_episode(
         distance_m: traj
             .poses
             .iter()
-            .map(|q| q.dist_to(obj.center[0], obj.center[1]))
+            .map(|q| q.dist_to(target_centre[0], target_centre[1]))
             .collect(),
         poses: traj.poses,
         actions: traj.actions.iter().map(|a| a.index()).collect(),

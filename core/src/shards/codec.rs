@@ -458,5 +458,48 @@ pub fn bench_codecs(w: u32, h: u32, n: usize) -> Result<Vec<CodecTiming>> {
             ms,
         });
     }
+    // A target's mask: an ellipse over about a sixth of the frame with an occluder's notch.
+    let mask = object_mask(w, h);
+    let t = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(crate::shards::rle::Rle::encode(&mask, w, h)?);
+    }
+    let enc = t.elapsed().as_secs_f64() * 1000.0 / n as f64;
+    let rle = crate::shards::rle::Rle::encode(&mask, w, h)?;
+    let t = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(rle.decode()?);
+    }
+    let dec = t.elapsed().as_secs_f64() * 1000.0 / n as f64;
+    let kb = rle.counts.len() as f64 / 1024.0;
+    out.push(CodecTiming {
+        codec: "rle encode (object mask)".into(),
+        kb,
+        ms: enc,
+    });
+    out.push(CodecTiming {
+        codec: "rle decode (object mask)".into(),
+        kb: 0.0,
+        ms: dec,
+    });
     Ok(out)
+}
+
+/// A `w × h` object-like mask for [`bench_codecs`]: an ellipse with a rectangular bite.
+fn object_mask(w: u32, h: u32) -> Vec<u8> {
+    let (cx, cy, rx, ry) = (
+        w as f32 * 0.45,
+        h as f32 * 0.55,
+        w as f32 * 0.25,
+        h as f32 * 0.22,
+    );
+    let mut m = vec![0u8; w as usize * h as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let (dx, dy) = ((x as f32 - cx) / rx, (y as f32 - cy) / ry);
+            let bite = x as f32 > cx && (y as f32) < cy;
+            m[(y * w + x) as usize] = u8::from(dx * dx + dy * dy <= 1.0 && !bite);
+        }
+    }
+    m
 }

@@ -34,6 +34,12 @@ impl Rle {
     }
 
     /// Encodes a row-major mask of `w × h` pixels (non-zero = inside).
+    ///
+    /// The runs are column-major but the mask is row-major, so instead of walking it with a
+    /// stride (one pixel per cache line), each row is compared with the one above it a word at
+    /// a time; the pixels that differ are exactly the run boundaries inside columns. They are
+    /// then sorted into column-major order, where a boundary at the bottom of one column and one
+    /// at the top of the next cancel.
     pub fn encode(mask: &[u8], w: u32, h: u32) -> Result<Rle> {
         let (wu, hu) = (w as usize, h as usize);
         if mask.len() != wu * hu {
@@ -43,21 +49,47 @@ impl Rle {
                 wu * hu
             )));
         }
-        let mut runs = Vec::new();
-        let mut cur = false;
-        let mut n: u32 = 0;
-        for x in 0..wu {
-            for y in 0..hu {
-                let v = mask[y * wu + x] != 0;
-                if v != cur {
-                    runs.push(n);
-                    n = 0;
-                    cur = v;
-                }
-                n += 1;
-            }
+        let total = wu as u64 * hu as u64;
+        if total == 0 {
+            return Ok(Rle::from_runs(&[0], w, h));
         }
-        runs.push(n);
+        // Boundaries as column-major positions x·h + y (y = h: below the column's last pixel).
+        let mut toggles: Vec<u64> = Vec::new();
+        let zeros = vec![0u8; wu];
+        for y in 0..=hu {
+            let above = if y == 0 {
+                &zeros[..]
+            } else {
+                &mask[(y - 1) * wu..y * wu]
+            };
+            let row = if y == hu {
+                &zeros[..]
+            } else {
+                &mask[y * wu..(y + 1) * wu]
+            };
+            row_changes(above, row, |x| {
+                toggles.push(x as u64 * hu as u64 + y as u64)
+            });
+        }
+        toggles.sort_unstable();
+        let mut runs = Vec::with_capacity(toggles.len() + 1);
+        let mut last = 0u64;
+        let mut i = 0;
+        while i < toggles.len() {
+            let t = toggles[i];
+            if toggles.get(i + 1) == Some(&t) {
+                // The column ends inside the mask and the next begins inside it: one run.
+                i += 2;
+                continue;
+            }
+            if t == total {
+                break; // the last pixel is inside: its run ends with the mask
+            }
+            runs.push((t - last) as u32);
+            last = t;
+            i += 1;
+        }
+        runs.push((total - last) as u32);
         Ok(Rle::from_runs(&runs, w, h))
     }
 
@@ -151,19 +183,20 @@ impl Rle {
 
     /// Decodes to a row-major mask of 0/1 bytes (`w × h`).
     pub fn decode(&self) -> Result<Vec<u8>> {
-        let runs = self.runs()?;
-        let (h, w) = (self.size[0] as usize, self.size[1] as usize);
-        let mut out = vec![0u8; w * h];
-        let mut pos = 0usize;
-        for (i, &r) in runs.iter().enumerate() {
-            let r = r as usize;
-            if i % 2 == 1 {
-                for j in pos..pos + r {
-                    let (x, y) = (j / h, j % h);
+        let ones = self.ones()?;
+        let (h, w) = (ones.height, ones.width as usize);
+        let mut out = vec![0u8; w * h as usize];
+        for &(s, e) in &ones.ranges {
+            // One column piece at a time: a division per piece, not per pixel.
+            let mut p = s;
+            while p < e {
+                let (x, y0) = ((p / h) as usize, p % h);
+                let y1 = (y0 + (e - p)).min(h);
+                for y in y0 as usize..y1 as usize {
                     out[y * w + x] = 1;
                 }
+                p += y1 - y0;
             }
-            pos += r;
         }
         Ok(out)
     }
@@ -284,6 +317,34 @@ impl Ones {
     }
 }
 
+/// Calls `f(x)` for every `x` where `above[x]` and `row[x]` differ in being non-zero, in
+/// increasing order; eight pixels at a time, so unchanged stretches cost one compare per word.
+fn row_changes(above: &[u8], row: &[u8], mut f: impl FnMut(usize)) {
+    // High bit of each byte set where the byte is non-zero.
+    const LOW: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    const HIGH: u64 = 0x8080_8080_8080_8080;
+    let nonzero = |v: u64| ((v & LOW).wrapping_add(LOW) | v) & HIGH;
+    let word = |b: &[u8]| u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]);
+    let (mut a, mut r) = (above.chunks_exact(8), row.chunks_exact(8));
+    for (k, (wa, wr)) in (&mut a).zip(&mut r).enumerate() {
+        let (va, vr) = (word(wa), word(wr));
+        if va == vr {
+            continue;
+        }
+        let mut d = nonzero(va) ^ nonzero(vr);
+        while d != 0 {
+            f(k * 8 + (d.trailing_zeros() / 8) as usize);
+            d &= d - 1;
+        }
+    }
+    let base = row.len() - r.remainder().len();
+    for (i, (&x, &y)) in a.remainder().iter().zip(r.remainder()).enumerate() {
+        if (x != 0) != (y != 0) {
+            f(base + i);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -345,7 +406,53 @@ mod tests {
         assert!(bad("00000", 0, 0).runs().is_ok()); // empty runs are fine
     }
 
+    /// The definition: a column-major walk over the pixels.
+    fn reference_runs(mask: &[u8], w: usize, h: usize) -> Vec<u32> {
+        let mut runs = Vec::new();
+        let (mut cur, mut n) = (false, 0u32);
+        for x in 0..w {
+            for y in 0..h {
+                let v = mask[y * w + x] != 0;
+                if v != cur {
+                    runs.push(n);
+                    n = 0;
+                    cur = v;
+                }
+                n += 1;
+            }
+        }
+        runs.push(n);
+        runs
+    }
+
+    #[test]
+    fn empty_sizes_and_any_nonzero_byte() {
+        assert_eq!(Rle::encode(&[], 0, 5).unwrap().runs().unwrap(), vec![0]);
+        // Non-zero bytes other than 1 count as inside, and 0x80 / 0x7f must not confuse the
+        // word test.
+        let m = [0x80, 0, 0x7f, 0xff, 1, 0, 0, 0, 2, 0, 0x80, 0];
+        let rle = Rle::encode(&m, 12, 1).unwrap();
+        assert_eq!(rle.runs().unwrap(), reference_runs(&m, 12, 1));
+    }
+
     proptest! {
+        /// The row-difference encoder gives exactly the runs of the column-major walk, for
+        /// widths that are and are not multiples of the 8-pixel word, with arbitrary byte
+        /// values as "inside".
+        #[test]
+        fn encode_matches_the_column_walk(
+            w in 1usize..40, h in 1usize..30, seed in any::<u64>(), density in 0u8..5,
+        ) {
+            let mut s = seed | 1;
+            let mask: Vec<u8> = (0..w * h).map(|_| {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                let inside = match density { 0 => false, 4 => true, d => (s % 4) < d as u64 };
+                if inside { (s >> 8) as u8 | 1 } else { 0 }
+            }).collect();
+            let rle = Rle::encode(&mask, w as u32, h as u32).unwrap();
+            prop_assert_eq!(rle.runs().unwrap(), reference_runs(&mask, w, h));
+        }
+
         #[test]
         fn round_trip(w in 1usize..24, h in 1usize..24, seed in any::<u64>(), density in 0u8..4) {
             let mut s = seed | 1;

@@ -268,7 +268,8 @@ pub struct Frame {
     pub rgb: Vec<u8>,
     /// Instance id per pixel ([`crate::scene::ID_NONE`] where nothing).
     pub ids: Vec<u32>,
-    /// Metres along the view axis per pixel; 0.0 where nothing was hit.
+    /// Metres along the view axis per pixel; 0.0 where nothing was hit. Empty from
+    /// [`Renderer::with_frames`], which does not read depth back.
     pub depth: Vec<f32>,
     /// The target's masks when a target was asked for.
     pub target: Option<TargetMasks>,
@@ -317,6 +318,8 @@ pub struct Renderer {
     culled_cpu: Vec<u32>,
     /// Per-vertex outcodes, scratch of the culling.
     codes: Vec<u8>,
+    /// Frames of [`Renderer::with_frames`], kept so their buffers are reused.
+    frames: Vec<Frame>,
 }
 
 const _: () = {
@@ -471,6 +474,7 @@ impl Renderer {
             errors,
             culled: None,
             culled_cpu: Vec::new(),
+            frames: Vec::new(),
             codes: Vec::new(),
         };
         r.check_errors("pipeline setup")?;
@@ -797,6 +801,36 @@ impl Renderer {
         target: Option<u32>,
         out: &mut Vec<Frame>,
     ) -> Result<()> {
+        self.render_planes_into(gs, cam, poses, target, true, out)
+    }
+
+    /// RGB, ids and the target's masks of `poses`, without depth ([`Frame::depth`] is empty),
+    /// handed to `f`: what an episode stores. The frames live in buffers this renderer keeps
+    /// and reuses on the next call, and the depth plane is neither copied out nor unpacked.
+    pub fn with_frames<R>(
+        &mut self,
+        gs: &GpuScene,
+        cam: &CameraConfig,
+        poses: &[Pose],
+        target: u32,
+        f: impl FnOnce(&[Frame]) -> R,
+    ) -> Result<R> {
+        let mut frames = std::mem::take(&mut self.frames);
+        let done = self.render_planes_into(gs, cam, poses, Some(target), false, &mut frames);
+        let out = done.map(|()| f(&frames));
+        self.frames = frames;
+        out
+    }
+
+    fn render_planes_into(
+        &mut self,
+        gs: &GpuScene,
+        cam: &CameraConfig,
+        poses: &[Pose],
+        target: Option<u32>,
+        depth: bool,
+        out: &mut Vec<Frame>,
+    ) -> Result<()> {
         self.check_scene(gs)?;
         let range = target.map(|t| Self::target_range(gs, t)).transpose()?;
         out.resize_with(poses.len(), Frame::default);
@@ -804,7 +838,7 @@ impl Renderer {
         for (k, chunk) in poses.chunks(n).enumerate() {
             let start = k * n;
             let frames = &mut out[start..start + chunk.len()];
-            self.render_chunk(gs, cam, chunk, target.zip(range), frames)?;
+            self.render_chunk(gs, cam, chunk, target.zip(range), depth, frames)?;
         }
         Ok(())
     }
@@ -1078,6 +1112,7 @@ impl Renderer {
         cam: &CameraConfig,
         poses: &[Pose],
         target: Option<(u32, (u32, u32))>,
+        depth: bool,
         out: &mut [Frame],
     ) -> Result<()> {
         let slot = Slot::of(cam);
@@ -1093,7 +1128,7 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
         let shaded = self.shaded_draws(gs);
         let plane = slot.plane_size();
-        let [colour, ids, depth_m, depth, _, cover] = &t.views;
+        let [colour, ids, depth_m, depth_b, _, cover] = &t.views;
         for k in 0..poses.len() {
             let base = k as u64 * slot.full_size();
             let clear = wgpu::LoadOp::Clear(1.0);
@@ -1104,9 +1139,14 @@ impl Renderer {
                 Self::attachment(ids, true),
                 Self::attachment(depth_m, false),
             ];
-            let depth = Some((depth, clear, wgpu::StoreOp::Discard));
-            self.pass(&mut enc, gs, &targets, depth, k, &shaded, None);
-            for (n, tex) in [&t.colour, &t.ids, &t.depth_m].into_iter().enumerate() {
+            let depth_buffer = Some((depth_b, clear, wgpu::StoreOp::Discard));
+            self.pass(&mut enc, gs, &targets, depth_buffer, k, &shaded, None);
+            let planes = [&t.colour, &t.ids, &t.depth_m];
+            for (n, tex) in planes
+                .into_iter()
+                .enumerate()
+                .take(if depth { 3 } else { 2 })
+            {
                 Self::copy_out(
                     &mut enc,
                     tex,
@@ -1137,7 +1177,7 @@ impl Renderer {
         self.submit_and_read(enc, bytes, |data| {
             let size = slot.full_size() as usize;
             for (f, chunk) in out.iter_mut().zip(data.chunks_exact(size)) {
-                readback::unpack_frame(chunk, &slot, target.map(|t| t.0), border, f);
+                readback::unpack_frame(chunk, &slot, target.map(|t| t.0), border, depth, f);
             }
         })
     }

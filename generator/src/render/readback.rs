@@ -52,14 +52,16 @@ impl Slot {
     }
 }
 
-/// Unpacks one pose's full-frame slot into `f`, reusing its buffers. Pixels with no geometry
-/// (id [`ID_NONE`]) get black RGB and depth 0 here: the colour and depth targets are not
-/// cleared between frames, only the id target is.
+/// Unpacks one pose's full-frame slot into `f`, reusing its buffers; the depth plane only when
+/// `depth` (else `f.depth` is left empty). Pixels with no geometry (id [`ID_NONE`]) get black
+/// RGB and depth 0 here: the colour and depth targets are not cleared between frames, only the
+/// id target is.
 pub(super) fn unpack_frame(
     data: &[u8],
     slot: &Slot,
     target: Option<u32>,
     border: u32,
+    depth: bool,
     f: &mut Frame,
 ) {
     let (w, h) = (slot.w as usize, slot.h as usize);
@@ -70,25 +72,29 @@ pub(super) fn unpack_frame(
     let plane = slot.plane_size() as usize;
     let (colour, rest) = data.split_at(plane);
     let (ids, rest) = rest.split_at(plane);
-    let (depth, cover) = rest.split_at(plane);
+    let (depths, cover) = rest.split_at(plane);
     f.rgb.resize(n * 3, 0);
     f.ids.resize(n, 0);
-    f.depth.resize(n, 0.0);
+    f.depth.resize(if depth { n } else { 0 }, 0.0);
     for y in 0..h {
         let at = y * pad..y * pad + w * 4;
         let rgb = &mut f.rgb[y * w * 3..(y + 1) * w * 3];
         let id_row = &mut f.ids[y * w..(y + 1) * w];
-        let depth_row = &mut f.depth[y * w..(y + 1) * w];
         rgba_to_rgb(&colour[at.clone()], rgb);
         copy_words(&ids[at.clone()], id_row, u32::from_le_bytes);
-        copy_words(&depth[at], depth_row, f32::from_le_bytes);
+        let mut depth_row = depth.then(|| &mut f.depth[y * w..(y + 1) * w]);
+        if let Some(d) = depth_row.as_deref_mut() {
+            copy_words(&depths[at], d, f32::from_le_bytes);
+        }
         // Background is rare (a view through a gap to the outside, or the near plane): find
         // rows with any with a vectorisable test, then clear those pixels.
         if id_row.iter().fold(false, |a, &i| a | (i == ID_NONE)) {
-            for ((i, c), d) in id_row.iter().zip(rgb.chunks_exact_mut(3)).zip(depth_row) {
+            for (x, (i, c)) in id_row.iter().zip(rgb.chunks_exact_mut(3)).enumerate() {
                 if *i == ID_NONE {
                     c.fill(0);
-                    *d = 0.0;
+                    if let Some(d) = depth_row.as_deref_mut() {
+                        d[x] = 0.0;
+                    }
                 }
             }
         }
@@ -134,14 +140,17 @@ pub(super) fn place(m: Mask, at: (u32, u32), size: (u32, u32)) -> Mask {
 
 /// RGBA8 row → RGB8 row (`dst.len() / 3` pixels).
 fn rgba_to_rgb(src: &[u8], dst: &mut [u8]) {
-    // Four pixels at a time, so the inner copy is a fixed 16 → 12 byte shuffle.
+    // Four pixels at a time as one fixed 16 → 12 byte shuffle on arrays (three-byte slice
+    // copies compiled to a `memcpy` call each: 6 % of an episode's CPU).
     let mut s = src.chunks_exact(16);
     let mut d = dst.chunks_exact_mut(12);
     for (s, d) in (&mut s).zip(&mut d) {
-        d[0..3].copy_from_slice(&s[0..3]);
-        d[3..6].copy_from_slice(&s[4..7]);
-        d[6..9].copy_from_slice(&s[8..11]);
-        d[9..12].copy_from_slice(&s[12..15]);
+        let (Ok(s), Ok(d)) = (<&[u8; 16]>::try_from(s), <&mut [u8; 12]>::try_from(d)) else {
+            continue; // exact chunks: never taken
+        };
+        *d = [
+            s[0], s[1], s[2], s[4], s[5], s[6], s[8], s[9], s[10], s[12], s[13], s[14],
+        ];
     }
     for (s, d) in s
         .remainder()

@@ -388,6 +388,20 @@ fn background_agrees_between_ids_and_depth_and_rgb_is_deterministic() {
         let batch = r.render_batch(&gs, &cam, &poses, Some(2)).expect("batch");
         assert!(batch == single, "batch of {n} differs from one at a time");
     }
+    // The episode path: the same frames without depth, in buffers reused across calls (a
+    // longer call, then a shorter one, then the first again).
+    let without_depth = |f: &Frame| Frame {
+        depth: Vec::new(),
+        ..f.clone()
+    };
+    let want: Vec<Frame> = single.iter().map(without_depth).collect();
+    for ps in [&poses[..], &poses[1..2], &poses[..]] {
+        let got = r
+            .with_frames(&gs, &cam, ps, 2, |fs| fs.to_vec())
+            .expect("with_frames");
+        let first = if ps.len() == 1 { 1 } else { 0 };
+        assert!(got[..] == want[first..first + ps.len()], "with_frames differs");
+    }
     assert!(
         r.render(&gs2, &cam, &pose, None).is_err(),
         "scene of another renderer"
