@@ -22,10 +22,11 @@ use evr_evaluator::protocol::{RowName, TrainRun};
 use evr_evaluator::run::{RunFile, RunRow, write_run};
 use evr_generator::render::RendererOptions;
 use evr_trainer::data::Paths;
+use evr_trainer::device::DeviceSpec;
 use evr_trainer::model::config::{ModelConfig, WarmStart};
 use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
 use evr_trainer::policy::rollout::{RolloutOptions, rollout};
-use evr_trainer::predict::{PredictOptions, predict, stem};
+use evr_trainer::predict::{PredictOptions, predict_many, stem};
 use evr_trainer::train::{self, Stage, TrainOptions};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -364,7 +365,7 @@ impl Run<'_> {
         let (o, data) = (self.o, &self.o.out);
         let test_roll = o.rollout_dir(Split::Test);
         let mut rows = Vec::new();
-        let mut predicted = 0;
+        let mut jobs = Vec::new();
         for row in RowName::ALL {
             let paths = row.test_paths();
             let dir = if paths == Paths::Active {
@@ -380,7 +381,7 @@ impl Run<'_> {
                 let out = data.join(&folder);
                 let file = format!("{name}-00000.parquet");
                 if !(out.join(format!("{name}.json")).is_file() && out.join(&file).is_file()) {
-                    predict(&PredictOptions {
+                    jobs.push(PredictOptions {
                         model: o.seed_run(row.train_run(), &self.seeds, k),
                         data: dir.to_path_buf(),
                         split: Split::Test,
@@ -392,13 +393,19 @@ impl Run<'_> {
                         threads: o.threads,
                         batch: 8,
                         instances: None,
-                    })?;
-                    predicted += 1;
+                    });
                 }
                 tables.push(folder.join(file));
             }
             rows.push(RunRow::seeds(row, tables));
         }
+        // On a CPU the views run side by side, a core each (up to 4 at once: memory); on a GPU
+        // one at a time.
+        let workers = match o.device {
+            DeviceSpec::Cpu => o.threads.min(4),
+            DeviceSpec::Cuda(_) => 1,
+        };
+        let predicted = predict_many(&jobs, workers, o.threads)?.len();
         let n = rows.len() * self.seeds.n;
         write_run(
             data,

@@ -8,6 +8,7 @@ use evr_core::profile::Split;
 use evr_core::shards::{PredictionRecord, read_file};
 use evr_trainer::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use evr_trainer::model::config::ModelConfig;
+use evr_trainer::predict::{PredictOptions, predict_many};
 use std::path::Path;
 
 mod common;
@@ -262,6 +263,61 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
         let total: f32 = r.class_probs.iter().sum();
         assert!((total - 1.0).abs() < 1e-4);
     }
+
+    // Several views at once (as `evr reproduce` predicts its rows) give the tables of one at a
+    // time, byte for byte; the replicated view shares its backbone pass across the steps.
+    let views = [
+        (Paths::Shortest, false),
+        (Paths::Shortest, true),
+        (Paths::Passive, false),
+    ];
+    let jobs = |root: &Path| -> Vec<PredictOptions> {
+        views
+            .iter()
+            .map(|&(paths, replicate_first)| PredictOptions {
+                model: last.clone(),
+                data: fixture().to_path_buf(),
+                split: Split::Train,
+                paths,
+                replicate_first,
+                out: root.join(format!("{}-{replicate_first}", paths.name())),
+                device: Default::default(),
+                precision: Default::default(),
+                threads: 1,
+                batch: 3,
+                instances: Some(4),
+            })
+            .collect()
+    };
+    let (one, many) = (tmp("pred-one"), tmp("pred-many"));
+    let serial = predict_many(&jobs(&one), 1, 1).unwrap();
+    let parallel = predict_many(&jobs(&many), 2, 2).unwrap();
+    assert_eq!(serial.len(), 3);
+    for (a, b) in serial.iter().zip(&parallel) {
+        assert_eq!(a.rows, b.rows);
+        for (fa, fb) in a.files.iter().zip(&b.files) {
+            assert_eq!(fa.sha256, fb.sha256, "{}", fa.name);
+        }
+    }
+    // The replicated view: every step of an episode sees frame 0 only, and its step 0 is the
+    // plain view's step 0 (the same frame through the same weights).
+    let read = |r: &evr_trainer::predict::PredictReport| -> Vec<PredictionRecord> {
+        read_file(&r.out.join(&r.files[0].name)).unwrap()
+    };
+    let (plain, repl) = (read(&serial[0]), read(&serial[1]));
+    assert_eq!(plain.len(), repl.len());
+    for (p, q) in plain.iter().zip(&repl) {
+        if p.step == 0 {
+            assert_eq!(p.class_probs, q.class_probs);
+            assert_eq!(p.amodal_mask, q.amodal_mask);
+        }
+    }
+    // A bad job fails the batch with its error.
+    let mut bad = jobs(&many);
+    bad[1].model = many.join("no-such-model");
+    assert!(predict_many(&bad, 2, 2).is_err());
+    std::fs::remove_dir_all(&one).ok();
+    std::fs::remove_dir_all(&many).ok();
     std::fs::remove_dir_all(&out).ok();
     std::fs::remove_dir_all(&pred).ok();
 }

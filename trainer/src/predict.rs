@@ -99,6 +99,71 @@ pub fn stem(split: Split, paths: Paths, replicated: bool) -> String {
     )
 }
 
+/// Runs several predictions, `workers` at a time, splitting `threads` cores between them (each
+/// job's own `threads` is replaced). On a CPU, small models lose much of a step to OpenMP's
+/// synchronisation when one job's ops are spread over the cores: two `ci` views with one core
+/// each finished in 35.5 s where one after the other on both cores took 2 × 27.2 s. The tables
+/// are the same bytes either way (libtorch's CPU kernels here do not depend on the thread
+/// count; `tests/perception.rs` checks it). Reports come back in job order; the
+/// first error stops the rest.
+pub fn predict_many(
+    jobs: &[PredictOptions],
+    workers: usize,
+    threads: usize,
+) -> Result<Vec<PredictReport>> {
+    let workers = workers.clamp(1, jobs.len().max(1));
+    let each = (threads / workers).max(1);
+    if workers == 1 {
+        return jobs
+            .iter()
+            .map(|j| {
+                predict(&PredictOptions {
+                    threads: each,
+                    ..j.clone()
+                })
+            })
+            .collect();
+    }
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let done: Mutex<Vec<Option<Result<PredictReport>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| {
+                crate::device::ops_threads_here(each as i32);
+                while !failed.load(Ordering::Relaxed) {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = jobs.get(i) else { break };
+                    let r = predict(&PredictOptions {
+                        threads: each,
+                        ..job.clone()
+                    });
+                    failed.fetch_or(r.is_err(), Ordering::Relaxed);
+                    if let Ok(mut d) = done.lock() {
+                        d[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    let done = done.into_inner().map_err(|_| crate::Error::Worker {
+        worker: "a prediction worker".into(),
+        panic: "its results lock was poisoned".into(),
+    })?;
+    let mut out = Vec::with_capacity(jobs.len());
+    for r in done {
+        match r {
+            Some(r) => out.push(r?),
+            // Not started because another job failed: that error was returned above.
+            None => break,
+        }
+    }
+    Ok(out)
+}
+
 /// Predicts every episode of the view and writes the table.
 pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     let started = Instant::now();
@@ -136,7 +201,13 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
         let frames = batch.input_frames(&cfg.input, device)?;
-        let preds = model.predict_sequence(&frames, &batch.b0)?;
+        let preds = if opts.replicate_first {
+            // Every step shows frame 0: its backbone pass is shared by the steps.
+            let steps = frames.size()[1];
+            model.predict_repeated(&frames.select(1, 0), steps, &batch.b0)?
+        } else {
+            model.predict_sequence(&frames, &batch.b0)?
+        };
         let gt = Vec::<i64>::try_from(&batch.targets.class)?;
         let last = preds.len().saturating_sub(1);
         for (t, p) in preds.iter().enumerate() {

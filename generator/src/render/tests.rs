@@ -400,7 +400,10 @@ fn background_agrees_between_ids_and_depth_and_rgb_is_deterministic() {
             .with_frames(&gs, &cam, ps, 2, |fs| fs.to_vec())
             .expect("with_frames");
         let first = if ps.len() == 1 { 1 } else { 0 };
-        assert!(got[..] == want[first..first + ps.len()], "with_frames differs");
+        assert!(
+            got[..] == want[first..first + ps.len()],
+            "with_frames differs"
+        );
     }
     assert!(
         r.render(&gs2, &cam, &pose, None).is_err(),

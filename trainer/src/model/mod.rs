@@ -335,11 +335,22 @@ impl TemporalMaskRcnn {
         if state.hidden.size()[0] != b {
             return shape_err("state", &state.hidden, &format!("batch {b}"));
         }
-        let (state, p) = self
-            .precision
-            .run(self.device, || self.step_here(state, frame, b0))??;
-        // What callers keep is fp32 (the fused map too: the next step starts from it).
-        Ok((
+        let (state, p) = self.precision.run(self.device, || {
+            let c4 = self.features(frame);
+            self.step_here(state, &c4, b0)
+        })??;
+        Ok(Self::to_fp32(state, p))
+    }
+
+    /// The C4 map of a batch of frames [B,3,H,W] (the backbone), in this thread's precision.
+    fn features(&self, frame: &Tensor) -> Tensor {
+        self.backbone
+            .forward(&backbone::normalize(&frame.to_device(self.device)), false)
+    }
+
+    /// What callers keep is fp32 (the fused map too: the next step starts from it).
+    fn to_fp32(state: State, p: Prediction) -> (State, Prediction) {
+        (
             State {
                 hidden: state.hidden.to_kind(Kind::Float),
                 steps: state.steps,
@@ -349,16 +360,14 @@ impl TemporalMaskRcnn {
                 amodal_box: p.amodal_box.to_kind(Kind::Float),
                 mask_probs: p.mask_probs.to_kind(Kind::Float),
             },
-        ))
+        )
     }
 
-    /// [`TemporalMaskRcnn::step`] in whatever precision this thread is in.
-    fn step_here(&self, state: &State, frame: &Tensor, b0: &Tensor) -> Result<(State, Prediction)> {
+    /// [`TemporalMaskRcnn::step`] from the frame's C4 map, in whatever precision this thread is
+    /// in.
+    fn step_here(&self, state: &State, c4: &Tensor, b0: &Tensor) -> Result<(State, Prediction)> {
         let b0 = b0.to_device(self.device).to_kind(Kind::Float);
-        let c4 = self
-            .backbone
-            .forward(&backbone::normalize(&frame.to_device(self.device)), false);
-        let hidden = self.gru.step(&c4, &state.hidden);
+        let hidden = self.gru.step(c4, &state.hidden);
         let rois = self.roi.apply(&hidden, &b0, None)?;
         let (logits, deltas) = self.head.box_outputs(&self.head.res5(&rois, false));
         let class_probs = logits.softmax(-1, Kind::Float);
@@ -388,6 +397,32 @@ impl TemporalMaskRcnn {
         let mut out = Vec::with_capacity(s[1] as usize);
         for t in 0..s[1] {
             let (next, p) = self.step(&state, &frames.select(1, t), b0)?;
+            state = next;
+            out.push(p);
+        }
+        Ok(out)
+    }
+
+    /// [`TemporalMaskRcnn::predict_sequence`] on one frame [B,3,H,W] shown `steps` times (the
+    /// PP* view): the backbone, most of a step's cost, runs once and its C4 map feeds every
+    /// step's ConvGRU and heads, so the predictions are those of the repeated frames.
+    pub fn predict_repeated(
+        &self,
+        frame: &Tensor,
+        steps: i64,
+        b0: &Tensor,
+    ) -> Result<Vec<Prediction>> {
+        self.check_frames("frame", frame, 1)?;
+        let b = frame.size()[0];
+        Self::check_boxes("b0", b0, b)?;
+        let mut state = self.init_state(b);
+        let mut out = Vec::with_capacity(steps.max(0) as usize);
+        let c4 = self.precision.run(self.device, || self.features(frame))?;
+        for _ in 0..steps {
+            let (next, p) = self
+                .precision
+                .run(self.device, || self.step_here(&state, &c4, b0))??;
+            let (next, p) = Self::to_fp32(next, p);
             state = next;
             out.push(p);
         }
@@ -507,6 +542,27 @@ mod tests {
             assert_eq!(p.amodal_box.size(), vec![2, 4]);
             assert_eq!(p.mask_probs.size(), vec![2, cfg.mask.size, cfg.mask.size]);
         }
+        // The PP* view: one frame shown three times, its backbone run once.
+        let first = frames.select(1, 0);
+        let repeated = first.unsqueeze(1).repeat([1, 3, 1, 1, 1]);
+        let want = model.predict_sequence(&repeated, &b0).unwrap();
+        let got = model.predict_repeated(&first, 3, &b0).unwrap();
+        assert_eq!(got.len(), 3);
+        for (t, (g, w)) in got.iter().zip(&want).enumerate() {
+            for (a, b) in [
+                (&g.class_probs, &w.class_probs),
+                (&g.amodal_box, &w.amodal_box),
+                (&g.mask_probs, &w.mask_probs),
+            ] {
+                assert!(a.allclose(b, 1e-6, 1e-6, false), "repeated step {t}");
+            }
+        }
+        // And the steps do differ: the GRU state moves on even though the frame does not.
+        assert!(
+            !got[0]
+                .class_probs
+                .allclose(&got[2].class_probs, 1e-7, 1e-7, false)
+        );
         assert_eq!(
             model.init_state(2).hidden.size(),
             vec![2, cfg.gru.hidden, 6, 8]
