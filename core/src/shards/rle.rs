@@ -184,18 +184,11 @@ impl Rle {
     /// Decodes to a row-major mask of 0/1 bytes (`w × h`).
     pub fn decode(&self) -> Result<Vec<u8>> {
         let ones = self.ones()?;
-        let (h, w) = (ones.height, ones.width as usize);
-        let mut out = vec![0u8; w * h as usize];
-        for &(s, e) in &ones.ranges {
-            // One column piece at a time: a division per piece, not per pixel.
-            let mut p = s;
-            while p < e {
-                let (x, y0) = ((p / h) as usize, p % h);
-                let y1 = (y0 + (e - p)).min(h);
-                for y in y0 as usize..y1 as usize {
-                    out[y * w + x] = 1;
-                }
-                p += y1 - y0;
+        let w = ones.width as usize;
+        let mut out = vec![0u8; w * ones.height as usize];
+        for (x, y0, y1) in ones.pieces() {
+            for y in y0 as usize..y1 as usize {
+                out[y * w + x as usize] = 1;
             }
         }
         Ok(out)
@@ -257,6 +250,23 @@ impl Ones {
         self.ranges.iter().map(|(s, e)| e - s).sum()
     }
 
+    /// The ranges cut at column ends: `(x, y0, y1)` for rows `y0..y1` of column `x`, in
+    /// column-major order (one division per piece, not per pixel).
+    pub fn pieces(&self) -> impl Iterator<Item = (u64, u64, u64)> + '_ {
+        let h = self.height;
+        self.ranges.iter().flat_map(move |&(s, e)| {
+            let mut p = s;
+            std::iter::from_fn(move || {
+                (p < e).then(|| {
+                    let (x, y0) = (p / h, p % h);
+                    let y1 = (y0 + (e - p)).min(h);
+                    p += y1 - y0;
+                    (x, y0, y1)
+                })
+            })
+        })
+    }
+
     /// Tight pixel box `[x0, y0, x1, y1]` (exclusive ends, mask coordinates); None if empty.
     pub fn bbox(&self) -> Option<crate::bbox::PixelBox> {
         let h = self.height;
@@ -288,29 +298,23 @@ impl Ones {
         }
         let outer = &self.ranges;
         let mut k = 0usize;
-        for &(s, e) in &inner.ranges {
-            // One piece per column the run touches; pieces map to contiguous outer ranges in
-            // increasing order, so the outer runs are walked once.
-            let mut p = s;
-            while p < e {
-                let (x, y0) = (p / ih, p % ih);
-                let y1 = (y0 + (e - p)).min(ih);
-                let (a0, a1) = ((x + o) * oh + y0 + o, (x + o) * oh + y1 + o);
-                while k < outer.len() && outer[k].1 <= a0 {
-                    k += 1;
-                }
-                // Outer runs are maximal, so a covered range lies inside one of them.
-                let miss = match outer.get(k) {
-                    Some(&(r0, _)) if r0 > a0 => Some(a0),
-                    Some(&(_, r1)) if r1 < a1 => Some(r1),
-                    Some(_) => None,
-                    None => Some(a0),
-                };
-                if let Some(m) = miss {
-                    let (ax, ay) = (m / oh, m % oh);
-                    return Ok(Some(((ax - o) as u32, (ay - o) as u32)));
-                }
-                p += y1 - y0;
+        // Each column piece of an inner run maps to a contiguous outer range, in increasing
+        // order, so the outer runs are walked once.
+        for (x, y0, y1) in inner.pieces() {
+            let (a0, a1) = ((x + o) * oh + y0 + o, (x + o) * oh + y1 + o);
+            while k < outer.len() && outer[k].1 <= a0 {
+                k += 1;
+            }
+            // Outer runs are maximal, so a covered range lies inside one of them.
+            let miss = match outer.get(k) {
+                Some(&(r0, _)) if r0 > a0 => Some(a0),
+                Some(&(_, r1)) if r1 < a1 => Some(r1),
+                Some(_) => None,
+                None => Some(a0),
+            };
+            if let Some(m) = miss {
+                let (ax, ay) = (m / oh, m % oh);
+                return Ok(Some(((ax - o) as u32, (ay - o) as u32)));
             }
         }
         Ok(None)

@@ -335,10 +335,20 @@ impl TemporalMaskRcnn {
         if state.hidden.size()[0] != b {
             return shape_err("state", &state.hidden, &format!("batch {b}"));
         }
-        let (state, p) = self.precision.run(self.device, || {
-            let c4 = self.features(frame);
-            self.step_here(state, &c4, b0)
-        })??;
+        self.step_on(state, b0, || self.features(frame))
+    }
+
+    /// One step from the C4 map that `c4` gives (computed inside this step's precision), its
+    /// outputs in fp32.
+    fn step_on(
+        &self,
+        state: &State,
+        b0: &Tensor,
+        c4: impl FnOnce() -> Tensor,
+    ) -> Result<(State, Prediction)> {
+        let (state, p) = self
+            .precision
+            .run(self.device, || self.step_here(state, &c4(), b0))??;
         Ok(Self::to_fp32(state, p))
     }
 
@@ -419,10 +429,7 @@ impl TemporalMaskRcnn {
         let mut out = Vec::with_capacity(steps.max(0) as usize);
         let c4 = self.precision.run(self.device, || self.features(frame))?;
         for _ in 0..steps {
-            let (next, p) = self
-                .precision
-                .run(self.device, || self.step_here(&state, &c4, b0))??;
-            let (next, p) = Self::to_fp32(next, p);
+            let (next, p) = self.step_on(&state, b0, || c4.shallow_clone())?;
             state = next;
             out.push(p);
         }
