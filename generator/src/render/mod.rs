@@ -313,8 +313,11 @@ pub struct Renderer {
     targets: Option<Targets>,
     /// Validation errors reported by wgpu; turned into [`Error::Render`] instead of panics.
     errors: Arc<Mutex<Vec<String>>>,
-    /// Index buffer of the mask path's culled triangles (grown as needed) and its CPU side.
+    /// Index buffer of the culled triangles (grown as needed) and its CPU side.
     culled: Option<wgpu::Buffer>,
+    /// Whether full frames draw only the triangles that can reach the image (the default; the
+    /// same pixels, switched off by the test that shows it).
+    full_culling: bool,
     culled_cpu: Vec<u32>,
     /// Per-vertex outcodes, scratch of the culling.
     codes: Vec<u8>,
@@ -473,6 +476,7 @@ impl Renderer {
             targets: None,
             errors,
             culled: None,
+            full_culling: true,
             culled_cpu: Vec::new(),
             frames: Vec::new(),
             codes: Vec::new(),
@@ -500,6 +504,13 @@ impl Renderer {
     /// Sets the poses per submission for full frames (at least 1).
     pub fn set_full_batch(&mut self, n: usize) {
         self.batch.0 = n.clamp(1, UNIFORM_SLOTS);
+    }
+
+    /// Whether full frames draw only the triangles that can reach the image (on by default:
+    /// the same pixels for less vertex and setup work); off draws every triangle, as the
+    /// reference the culled frames are tested against.
+    pub fn set_full_culling(&mut self, on: bool) {
+        self.full_culling = on;
     }
 
     /// The adapter's name alone.
@@ -1106,6 +1117,58 @@ impl Renderer {
             .collect()
     }
 
+    /// Culls the scene for each pose against the whole image and uploads the kept triangles
+    /// (surface-sorted, in their order, so depth ties resolve as without culling; see
+    /// `window.rs`): per pose, each surface family's `(first, count)` in the culled buffer.
+    fn cull_full(
+        &mut self,
+        gs: &GpuScene,
+        cam: &CameraConfig,
+        poses: &[Pose],
+    ) -> Vec<Vec<(u32, u32)>> {
+        let image = Window::full(cam.width, cam.height);
+        let mut culled = std::mem::take(&mut self.culled_cpu);
+        culled.clear();
+        let ranges = poses
+            .iter()
+            .map(|pose| {
+                window::outcodes(cam, pose, image, &gs.positions, &mut self.codes);
+                gs.surface_ranges
+                    .iter()
+                    .map(|&(first, count)| {
+                        let start = culled.len();
+                        let tris = &gs.cpu_sorted[first as usize..(first + count) as usize];
+                        window::keep_into(tris, &self.codes, &mut culled);
+                        (start as u32, (culled.len() - start) as u32)
+                    })
+                    .collect()
+            })
+            .collect();
+        self.upload_culled(&culled);
+        self.culled_cpu = culled;
+        ranges
+    }
+
+    /// Writes `indices` into the culled-index buffer, grown as needed (kept as it is when
+    /// there are none).
+    fn upload_culled(&mut self, indices: &[u32]) {
+        if indices.is_empty() {
+            return;
+        }
+        let need = (indices.len() * 4) as u64;
+        if self.culled.as_ref().is_none_or(|b| b.size() < need) {
+            self.culled = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("culled indices"),
+                size: need.next_power_of_two(),
+                usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        if let Some(b) = &self.culled {
+            self.queue.write_buffer(b, 0, bytemuck::cast_slice(indices));
+        }
+    }
+
     fn render_chunk(
         &mut self,
         gs: &GpuScene,
@@ -1119,6 +1182,9 @@ impl Renderer {
         let bytes = slot.full_size() * poses.len() as u64;
         self.ensure_targets(cam, bytes)?;
         self.write_uniforms(cam, poses, target.map_or(0, |t| t.0));
+        // Per pose, each surface family's range of the triangles that can reach the image, in
+        // the sorted order (None: every triangle).
+        let culled = self.full_culling.then(|| self.cull_full(gs, cam, poses));
         let t = self
             .targets
             .as_ref()
@@ -1126,7 +1192,7 @@ impl Renderer {
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
-        let shaded = self.shaded_draws(gs);
+        let all = self.shaded_draws(gs);
         let plane = slot.plane_size();
         let [colour, ids, depth_m, depth_b, _, cover] = &t.views;
         for k in 0..poses.len() {
@@ -1140,7 +1206,27 @@ impl Renderer {
                 Self::attachment(depth_m, false),
             ];
             let depth_buffer = Some((depth_b, clear, wgpu::StoreOp::Discard));
-            self.pass(&mut enc, gs, &targets, depth_buffer, k, &shaded, None);
+            let kept: Vec<Draw<'_>>;
+            let shaded = match (&culled, &self.culled) {
+                (Some(ranges), Some(b)) => {
+                    kept = self
+                        .pipelines
+                        .shaded
+                        .iter()
+                        .zip(&ranges[k])
+                        .map(|(pipeline, &range)| Draw {
+                            pipeline,
+                            indices: Some(b),
+                            range,
+                        })
+                        .collect();
+                    &kept
+                }
+                // Not culling, or no triangle of the batch reaches the image: nothing to draw.
+                (Some(_), None) => &[][..],
+                (None, _) => &all[..],
+            };
+            self.pass(&mut enc, gs, &targets, depth_buffer, k, shaded, None);
             let planes = [&t.colour, &t.ids, &t.depth_m];
             for (n, tex) in planes
                 .into_iter()
@@ -1251,20 +1337,7 @@ impl Renderer {
             return Ok(());
         }
         self.ensure_targets(cam, bytes)?;
-        if !culled.is_empty() {
-            let need = (culled.len() * 4) as u64;
-            if self.culled.as_ref().is_none_or(|b| b.size() < need) {
-                self.culled = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("culled indices"),
-                    size: need.next_power_of_two(),
-                    usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }));
-            }
-            if let Some(b) = &self.culled {
-                self.queue.write_buffer(b, 0, bytemuck::cast_slice(&culled));
-            }
-        }
+        self.upload_culled(&culled);
         self.culled_cpu = culled;
         self.write_uniforms(cam, poses, target);
         let t = self

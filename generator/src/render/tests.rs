@@ -589,3 +589,90 @@ fn every_surface_family_varies_across_a_flat_face() {
         );
     }
 }
+
+/// Full frames drawn from only the triangles that can reach the image (the default) are the
+/// frames of every triangle, byte for byte, in generated houses at both profiles' cameras, one
+/// pose per submission and eight; and the culling does leave most triangles out of some views.
+#[test]
+fn culled_full_frames_equal_the_frames_of_every_triangle() {
+    let Some(mut r) = renderer(Backend::Vulkan) else {
+        return;
+    };
+    let manifests = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests");
+    let lists = evr_core::profile::HouseLists::load(&manifests).expect("house lists");
+    let mut fewest = 1.0f64;
+    for (name, houses) in [("ci", 2), ("paper", 1)] {
+        let p = evr_core::profile::Profile::resolve(name, &manifests).expect("profile");
+        let cam = p.camera;
+        for id in lists
+            .for_profile(&p, evr_core::profile::Split::Train)
+            .expect("ids")
+            .iter()
+            .take(houses)
+        {
+            let w = crate::world::World::generate(&p, id).expect("house");
+            let mut rng = evr_core::rng::Rng::derived(7, "test/cull", w.house.index);
+            let target = crate::bench::random_target(&w.house, &mut rng).expect("target");
+            let c = (target.center[0], target.center[1]);
+            let mut poses: Vec<Pose> = (0..200)
+                .filter_map(|_| crate::bench::spawn_like_pose(&p, &w, &mut rng, c))
+                .take(6)
+                .collect();
+            // Views away from the target too: the same places turned round.
+            let turned: Vec<Pose> = poses
+                .iter()
+                .map(|q| Pose::new(q.x, q.z, q.yaw_deg + 150.0))
+                .collect();
+            poses.extend(turned);
+            let gs = r
+                .upload(&crate::house::build_scene(&w.house))
+                .expect("upload");
+            let total = gs.cpu_sorted.len() as f64;
+            for q in &poses {
+                let mut codes = Vec::new();
+                let mut kept = Vec::new();
+                window::outcodes(
+                    &cam,
+                    q,
+                    window::Window::full(cam.width, cam.height),
+                    &gs.positions,
+                    &mut codes,
+                );
+                window::keep_into(&gs.cpu_sorted, &codes, &mut kept);
+                fewest = fewest.min(kept.len() as f64 / total);
+            }
+            for n in [1, 8] {
+                r.set_full_batch(n);
+                r.set_full_culling(false);
+                let every = r
+                    .render_batch(&gs, &cam, &poses, Some(target.id()))
+                    .expect("render");
+                r.set_full_culling(true);
+                let culled = r
+                    .render_batch(&gs, &cam, &poses, Some(target.id()))
+                    .expect("render");
+                for (k, (a, b)) in every.iter().zip(&culled).enumerate() {
+                    assert!(
+                        a == b,
+                        "{name} {id} pose {k} ({:?}), batch {n}: culled frame differs",
+                        poses[k]
+                    );
+                }
+                let episode = r
+                    .with_frames(&gs, &cam, &poses, target.id(), |fs| fs.to_vec())
+                    .expect("with_frames");
+                assert!(
+                    episode
+                        .iter()
+                        .zip(&every)
+                        .all(|(e, a)| e.rgb == a.rgb && e.ids == a.ids)
+                );
+            }
+        }
+    }
+    assert!(
+        fewest < 0.5,
+        "every view kept {:.0} % of the triangles or more",
+        fewest * 100.0
+    );
+}

@@ -1,6 +1,7 @@
 //! The target's pixel windows for the mask-only path: conservative rectangles, computed on the
 //! CPU from the target's projected corners, outside which the target covers no pixel; and the
-//! scene's triangles that can draw inside such a window.
+//! scene's triangles that can draw inside such a window (or inside the whole image: the full
+//! frames draw only the triangles that can reach it).
 //!
 //! Why this is exact: with every corner of a triangle in front of the eye, its rasterised
 //! pixels lie inside the box of its projected corners, so the target's visible and amodal
@@ -131,6 +132,19 @@ pub(super) fn cull_into(
     codes: &mut Vec<u8>,
     out: &mut Vec<u32>,
 ) {
+    outcodes(cam, pose, win, positions, codes);
+    keep_into(tris, codes, out);
+}
+
+/// Sets `codes` to each position's outcode against the pyramid of the image window `win` (one
+/// bit per side plane it lies beyond, and one for lying before half the near plane).
+pub(super) fn outcodes(
+    cam: &CameraConfig,
+    pose: &Pose,
+    win: Window,
+    positions: &[Vec3],
+    codes: &mut Vec<u8>,
+) {
     let view = view_f64(cam, pose);
     let f = cam.focal_px() as f64;
     let m = MARGIN as f64;
@@ -153,6 +167,11 @@ pub(super) fn cull_into(
             | u8::from(fy > bottom * d) << 3
             | u8::from(d < near) << 4
     }));
+}
+
+/// Appends to `out`, in their order, the triangles of `tris` whose corners' `codes` share no
+/// plane: the others lie wholly beyond one plane and draw no pixel inside the window.
+pub(super) fn keep_into(tris: &[u32], codes: &[u8], out: &mut Vec<u32>) {
     for t in tris.chunks_exact(3) {
         let c = |i: u32| codes.get(i as usize).copied().unwrap_or(0);
         if c(t[0]) & c(t[1]) & c(t[2]) == 0 {
