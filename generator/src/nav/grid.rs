@@ -5,6 +5,70 @@ use evr_core::actions::{Action, ActionConfig};
 use evr_core::pose::Pose;
 use std::collections::VecDeque;
 
+/// A pose's unit forward and right vectors on the floor plane, as (x, z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Axes {
+    /// [`Pose::forward`].
+    pub forward: (f32, f32),
+    /// [`Pose::right`].
+    pub right: (f32, f32),
+}
+
+impl Axes {
+    /// The axes of `pose`.
+    pub fn of(pose: &Pose) -> Axes {
+        Axes {
+            forward: pose.forward(),
+            right: pose.right(),
+        }
+    }
+}
+
+/// Chebyshev distance (in cells, capped at 255) from each cell to the nearest blocked cell,
+/// counting the cells outside the grid as blocked: two chamfer passes with unit weights over the
+/// 8-neighbourhood, which is exact for this metric.
+fn clearance(free: &[bool], nx: usize, nz: usize) -> Vec<u8> {
+    let mut d: Vec<u8> = free.iter().map(|&f| if f { u8::MAX } else { 0 }).collect();
+    let at = |i: usize, j: usize| j * nx + i;
+    // Forward pass: the neighbours above and to the left (the outside counts as distance 0).
+    for j in 0..nz {
+        for i in 0..nx {
+            let k = at(i, j);
+            if d[k] == 0 {
+                continue;
+            }
+            let mut m = u8::MAX;
+            let up = j > 0;
+            let left = i > 0;
+            let right = i + 1 < nx;
+            m = m.min(if left { d[k - 1] } else { 0 });
+            m = m.min(if up { d[k - nx] } else { 0 });
+            m = m.min(if up && left { d[k - nx - 1] } else { 0 });
+            m = m.min(if up && right { d[k - nx + 1] } else { 0 });
+            d[k] = d[k].min(m.saturating_add(1));
+        }
+    }
+    // Backward pass: the neighbours below and to the right.
+    for j in (0..nz).rev() {
+        for i in (0..nx).rev() {
+            let k = at(i, j);
+            if d[k] == 0 {
+                continue;
+            }
+            let mut m = u8::MAX;
+            let down = j + 1 < nz;
+            let left = i > 0;
+            let right = i + 1 < nx;
+            m = m.min(if right { d[k + 1] } else { 0 });
+            m = m.min(if down { d[k + nx] } else { 0 });
+            m = m.min(if down && right { d[k + nx + 1] } else { 0 });
+            m = m.min(if down && left { d[k + nx - 1] } else { 0 });
+            d[k] = d[k].min(m.saturating_add(1));
+        }
+    }
+    d
+}
+
 /// A grid over the house bounds; a cell is free when its centre is at least the agent radius
 /// away from every obstacle (wall piece or furniture footprint) and inside the house.
 #[derive(Debug, Clone)]
@@ -23,6 +87,10 @@ pub struct NavGrid {
     pub radius: f32,
     /// Connected-component label per cell (0 = blocked), 4-connected.
     comp: Vec<u32>,
+    /// Per cell, the Chebyshev distance in cells to the nearest blocked cell or the grid's
+    /// outside (capped at 255): every cell closer than that is free. Lets `segment_free` answer
+    /// a short move in open floor without sampling it.
+    clear: Vec<u8>,
     /// Label of the largest component.
     main: u32,
 }
@@ -106,6 +174,7 @@ impl NavGrid {
         let main = (1..sizes.len())
             .max_by_key(|&l| (sizes[l], std::cmp::Reverse(l)))
             .unwrap_or(0) as u32;
+        let clear = clearance(&free, nx, nz);
         NavGrid {
             x0: bounds.x0,
             z0: bounds.z0,
@@ -114,6 +183,7 @@ impl NavGrid {
             nz,
             radius,
             comp,
+            clear,
             main,
         }
     }
@@ -151,6 +221,15 @@ impl NavGrid {
     /// True when every point of the segment is free (sampled at ≤ half a cell).
     pub fn segment_free(&self, x0: f32, z0: f32, x1: f32, z1: f32) -> bool {
         let len = ((x1 - x0).powi(2) + (z1 - z0).powi(2)).sqrt();
+        // Every sample lies within len / 2 of the midpoint along each axis, so in a cell at
+        // most ceil(len / 2 / cell) cells from the midpoint's (one more against rounding): when
+        // all cells that close are free, so is every sample, and the answer is the sampled one.
+        if let Some(c) = self.cell_of((x0 + x1) * 0.5, (z0 + z1) * 0.5) {
+            let reach = (len * 0.5 / self.cell).ceil() + 1.0;
+            if reach < self.clear[c] as f32 {
+                return true;
+            }
+        }
         let n = (len / (self.cell * 0.5)).ceil().max(1.0) as usize;
         (0..=n).all(|k| {
             let t = k as f32 / n as f32;
@@ -160,10 +239,23 @@ impl NavGrid {
     /// Applies an action: a move that would collide leaves the pose unchanged and reports
     /// `collided = true`; turns never collide.
     pub fn step(&self, pose: Pose, a: Action, cfg: &ActionConfig) -> (Pose, bool) {
+        self.step_along(pose, a, cfg, Axes::of(&pose))
+    }
+    /// [`NavGrid::step`] with the pose's floor axes already computed (`Axes::of(&pose)`): a
+    /// search expanding a pose moves it four ways and needs its sine and cosine once.
+    pub fn step_along(
+        &self,
+        pose: Pose,
+        a: Action,
+        cfg: &ActionConfig,
+        axes: Axes,
+    ) -> (Pose, bool) {
         match a.move_dir() {
             Some((f, r)) => {
-                let (fx, fz) = pose.forward();
-                let (rx, rz) = pose.right();
+                let Axes {
+                    forward: (fx, fz),
+                    right: (rx, rz),
+                } = axes;
                 let nx = pose.x + cfg.move_m * (f * fx + r * rx);
                 let nz = pose.z + cfg.move_m * (f * fz + r * rz);
                 if self.segment_free(pose.x, pose.z, nx, nz) {
@@ -238,6 +330,93 @@ mod tests {
             0.2,
             0.05,
         )
+    }
+
+    /// The sampled test `segment_free` shortcuts: every sample point's cell.
+    fn sampled(g: &NavGrid, x0: f32, z0: f32, x1: f32, z1: f32) -> bool {
+        let len = ((x1 - x0).powi(2) + (z1 - z0).powi(2)).sqrt();
+        let n = (len / (g.cell * 0.5)).ceil().max(1.0) as usize;
+        (0..=n).all(|k| {
+            let t = k as f32 / n as f32;
+            g.is_free(x0 + (x1 - x0) * t, z0 + (z1 - z0) * t)
+        })
+    }
+
+    /// A cluttered map: a room with random boxes (the house generator's kind of obstacles).
+    fn clutter(seed: u64) -> NavGrid {
+        let mut rng = evr_core::rng::Rng::new(seed);
+        let boxes: Vec<Rect> = (0..12)
+            .map(|_| {
+                let (x, z) = (rng.range(0.0, 5.5), rng.range(0.0, 4.5));
+                let (w, d) = (rng.range(0.05, 1.2), rng.range(0.05, 1.2));
+                Rect::new(x, z, x + w, z + d)
+            })
+            .collect();
+        NavGrid::from_obstacles(Rect::new(0.0, 0.0, 6.0, 5.0), &boxes, 0.2, 0.05)
+    }
+
+    #[test]
+    fn clearance_is_the_chebyshev_distance_to_the_nearest_blocked_cell() {
+        for seed in 0..4 {
+            let g = clutter(seed);
+            let blocked = |i: i64, j: i64| {
+                i < 0
+                    || j < 0
+                    || i >= g.nx as i64
+                    || j >= g.nz as i64
+                    || g.comp[j as usize * g.nx + i as usize] == 0
+            };
+            let mut open = 0;
+            for j in 0..g.nz as i64 {
+                for i in 0..g.nx as i64 {
+                    // Brute force: the smallest ring around the cell that holds a blocked cell.
+                    let d = (0..=255i64)
+                        .find(|&r| {
+                            (-r..=r).any(|a| {
+                                blocked(i + a, j - r)
+                                    || blocked(i + a, j + r)
+                                    || blocked(i - r, j + a)
+                                    || blocked(i + r, j + a)
+                            })
+                        })
+                        .unwrap_or(255);
+                    let got = g.clear[j as usize * g.nx + i as usize] as i64;
+                    assert_eq!(got, d, "seed {seed}, cell ({i}, {j})");
+                    open += usize::from(d > 6);
+                }
+            }
+            assert!(open > 100, "the map has open floor for the shortcut");
+        }
+    }
+
+    #[test]
+    fn segment_free_answers_as_the_sampled_test() {
+        let mut rng = evr_core::rng::Rng::new(9);
+        let (mut shortcut, mut blocked) = (0, 0);
+        for seed in 0..4 {
+            let g = clutter(seed);
+            for _ in 0..20_000 {
+                let (x, z) = (rng.range(-0.1, 6.1), rng.range(-0.1, 5.1));
+                let a = rng.range(0.0, std::f32::consts::TAU);
+                // The planner's 0.25 m moves, and longer ones.
+                let len = [0.25, 0.25, 0.05, 0.6, 1.5][rng.below(5)];
+                let (x1, z1) = (x + len * a.cos(), z + len * a.sin());
+                let want = sampled(&g, x, z, x1, z1);
+                assert_eq!(
+                    g.segment_free(x, z, x1, z1),
+                    want,
+                    "({x}, {z}) → ({x1}, {z1})"
+                );
+                let c = g.cell_of((x + x1) * 0.5, (z + z1) * 0.5);
+                let reach = (len * 0.5 / g.cell).ceil() + 1.0;
+                shortcut += usize::from(c.is_some_and(|c| reach < g.clear[c] as f32));
+                blocked += usize::from(!want);
+            }
+        }
+        assert!(
+            shortcut > 10_000 && blocked > 10_000,
+            "{shortcut} shortcuts, {blocked} blocked"
+        );
     }
 
     #[test]

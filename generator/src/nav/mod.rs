@@ -3,7 +3,7 @@
 mod grid;
 mod path;
 
-pub use grid::NavGrid;
+pub use grid::{Axes, NavGrid};
 pub use path::{Goal, PlanError, StepRecord, pad_path, random_actions, rollout, shortest_path};
 
 use crate::house::HouseSpec;

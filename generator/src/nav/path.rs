@@ -4,9 +4,10 @@ use crate::geom::Rect;
 use evr_core::actions::{Action, ActionConfig};
 use evr_core::pose::{Pose, angle_diff_deg};
 use evr_core::rng::Rng;
+use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
 use std::sync::Arc;
 
 /// The goal set of spec §5: poses within `radius` of the target's floor footprint whose
@@ -212,8 +213,9 @@ fn successors<'a>(
     k: i32,
     cfg: &'a ActionConfig,
 ) -> impl Iterator<Item = (Action, Pose, i32)> + 'a {
+    let axes = super::grid::Axes::of(&pose);
     Action::ALL.into_iter().filter_map(move |a| {
-        let (mut q, collided) = grid.step(pose, a, cfg);
+        let (mut q, collided) = grid.step_along(pose, a, cfg, axes);
         if collided {
             return None;
         }
@@ -248,7 +250,9 @@ fn astar(
         g: 0,
     }];
     let mut heading = vec![0i32];
-    let mut best: HashMap<(i32, i32, i32), u32> = HashMap::new();
+    // FxHash: the keys are small integers we make ourselves, and SipHash was a fifth of the
+    // planner's time; the map's contents (and so the search) are the same.
+    let mut best: FxHashMap<(i32, i32, i32), u32> = FxHashMap::default();
     best.insert(key(&start, 0), 0);
     // Max-heap on (−f, g, −index): lowest f, then deepest, then oldest — deterministic.
     let mut open = BinaryHeap::new();
