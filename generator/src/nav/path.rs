@@ -7,7 +7,7 @@ use evr_core::rng::Rng;
 use rustc_hash::FxHashMap;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, VecDeque};
 use std::sync::Arc;
 
 /// The goal set of spec §5: poses within `radius` of the target's floor footprint whose
@@ -225,6 +225,67 @@ fn successors<'a>(
     })
 }
 
+/// Costs f up to this go to the buckets of [`OpenList`]; larger ones (the heuristic's
+/// "unreachable" value) to its heap.
+const BUCKET_F: u32 = 1 << 14;
+
+/// A* open list popping the entry of lowest f, then highest g, then lowest node index — the
+/// order of a max-heap on (−f, g, −index), without its log-time sifting. f and g are small
+/// integers (actions), and node indices only grow, so entries of one (f, g) are popped in the
+/// order they were pushed: a queue per (f, g) in buckets by f. Entries with f beyond
+/// [`BUCKET_F`] go to a heap with that order; every bucketed entry precedes them.
+#[derive(Default)]
+struct OpenList {
+    /// Per f: a queue of node indices per g, how many entries, and the largest g used.
+    buckets: Vec<(Vec<VecDeque<u32>>, usize, usize)>,
+    /// No bucket below this holds an entry.
+    min_f: usize,
+    /// Entries in the buckets.
+    bucketed: usize,
+    far: BinaryHeap<(Reverse<u32>, u32, Reverse<u32>)>,
+}
+
+impl OpenList {
+    /// Adds node `idx` (larger than every index pushed before) with costs `f` and `g`.
+    fn push(&mut self, f: u32, g: u32, idx: u32) {
+        if f > BUCKET_F {
+            self.far.push((Reverse(f), g, Reverse(idx)));
+            return;
+        }
+        let (f, gi) = (f as usize, g as usize);
+        if self.buckets.len() <= f {
+            self.buckets.resize_with(f + 1, Default::default);
+        }
+        let (by_g, count, max_g) = &mut self.buckets[f];
+        if by_g.len() <= gi {
+            by_g.resize_with(gi + 1, VecDeque::new);
+        }
+        by_g[gi].push_back(idx);
+        *count += 1;
+        *max_g = (*max_g).max(gi);
+        self.min_f = self.min_f.min(f);
+        self.bucketed += 1;
+    }
+
+    /// Removes the first entry in the order above: its (g, node index).
+    fn pop(&mut self) -> Option<(u32, u32)> {
+        if self.bucketed == 0 {
+            return self.far.pop().map(|(_, g, Reverse(i))| (g, i));
+        }
+        while self.buckets[self.min_f].1 == 0 {
+            self.min_f += 1;
+        }
+        let (by_g, count, max_g) = &mut self.buckets[self.min_f];
+        while by_g[*max_g].is_empty() {
+            *max_g -= 1;
+        }
+        let idx = by_g[*max_g].pop_front()?;
+        *count -= 1;
+        self.bucketed -= 1;
+        Some((*max_g as u32, idx))
+    }
+}
+
 /// A* over (quantised position, heading) with heuristic `h`.
 fn astar(
     grid: &NavGrid,
@@ -254,11 +315,11 @@ fn astar(
     // planner's time; the map's contents (and so the search) are the same.
     let mut best: FxHashMap<(i32, i32, i32), u32> = FxHashMap::default();
     best.insert(key(&start, 0), 0);
-    // Max-heap on (−f, g, −index): lowest f, then deepest, then oldest — deterministic.
-    let mut open = BinaryHeap::new();
-    open.push((Reverse(h(&start)), 0u32, Reverse(0u32)));
+    // Lowest f, then deepest, then oldest — deterministic.
+    let mut open = OpenList::default();
+    open.push(h(&start), 0, 0);
     let mut expanded = 0usize;
-    while let Some((_, g, Reverse(idx))) = open.pop() {
+    while let Some((g, idx)) = open.pop() {
         let n = &nodes[idx as usize];
         if g > n.g {
             continue; // stale entry
@@ -295,7 +356,7 @@ fn astar(
             });
             heading.push(nk);
             best.insert(kk, j);
-            open.push((Reverse(ng + h(&q)), ng, Reverse(j)));
+            open.push(ng + h(&q), ng, j);
         }
     }
     Err(PlanError::Unreachable)
@@ -358,6 +419,36 @@ pub fn rollout(
 
 #[cfg(test)]
 mod tests {
+
+    use proptest::{prop_assert_eq, proptest};
+
+    proptest! {
+        /// The open list pops in the order of the max-heap on (−f, g, −index) it replaces, for
+        /// any interleaving of pushes (growing indices, g ≤ f, some f beyond the buckets) and
+        /// pops.
+        #[test]
+        fn open_list_pops_in_the_heaps_order(ops in proptest::collection::vec((0u32..40, 0u32..40, 0u8..10), 1..300)) {
+            let mut open = OpenList::default();
+            let mut heap = BinaryHeap::new();
+            let mut next = 0u32;
+            for (a, b, op) in ops {
+                if op < 6 {
+                    let g = a.min(b);
+                    let f = if op == 0 { BUCKET_F + 1 + a } else { a.max(b) };
+                    open.push(f, g, next);
+                    heap.push((Reverse(f), g, Reverse(next)));
+                    next += 1;
+                } else {
+                    let want = heap.pop().map(|(_, g, Reverse(i))| (g, i));
+                    prop_assert_eq!(open.pop(), want);
+                }
+            }
+            while let Some((_, g, Reverse(i))) = heap.pop() {
+                prop_assert_eq!(open.pop(), Some((g, i)));
+            }
+            prop_assert_eq!(open.pop(), None);
+        }
+    }
     use super::*;
     use std::collections::{HashSet, VecDeque};
 
