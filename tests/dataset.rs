@@ -1,7 +1,7 @@
 //! End-to-end dataset tests on the fixture profile: determinism, resume after SIGKILL,
 //! --shard + merge, verify catching corruption, and Python (pyarrow + pycocotools) reading it.
 mod common;
-use common::{evr, ok, run, tmp};
+use common::{evr, last_json, ok, run, s, tmp};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::sync::OnceLock;
@@ -587,4 +587,54 @@ fn the_quick_profile_regenerates_to_the_recorded_manifest() {
         "quick's dataset.json differs from docs/generate.md (see there what can differ by CPU)"
     );
     std::fs::remove_dir_all(&d).ok();
+}
+
+/// A group whose file cannot be written fails the run with that file named, without waiting on
+/// or losing the others: the groups finished before it are kept by the rerun, which then makes
+/// the recorded dataset.
+#[test]
+fn a_group_that_cannot_be_written_fails_the_run_and_the_rerun_keeps_the_rest() {
+    let d = tmp("blocked");
+    // A directory where the val group's file goes: its rename into place fails.
+    let blocker = d.join("episodes-val-00000-00000.parquet");
+    std::fs::create_dir_all(&blocker).unwrap();
+    let args = [
+        "generate",
+        "--profile",
+        "fixture",
+        "--out",
+        s(&d),
+        "--workers",
+        "2",
+    ];
+    let o = run(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "a blocked group must fail the run");
+    assert!(
+        err.contains("episodes-val-00000"),
+        "the file is named: {err}"
+    );
+    assert!(
+        !d.join("dataset.json").exists(),
+        "no manifest for a failed run"
+    );
+    std::fs::remove_dir_all(&blocker).unwrap();
+    let v = last_json(&ok(&args));
+    assert_eq!(
+        v["groups_written"].as_u64().unwrap() + v["groups_kept"].as_u64().unwrap(),
+        4
+    );
+    assert!(v["groups_written"].as_u64().unwrap() >= 1, "{v}");
+    let reference = reference();
+    for f in [
+        "dataset.json",
+        "episodes-val-00000-00000.parquet",
+        "episodes-train-00001-00000.parquet",
+    ] {
+        assert_eq!(
+            std::fs::read(d.join(f)).unwrap(),
+            std::fs::read(reference.join(f)).unwrap(),
+            "{f} differs from the fixture's"
+        );
+    }
 }

@@ -494,7 +494,6 @@ pub fn generate(
     opts: &GenerateOptions,
     progress: &dyn Progress,
 ) -> Result<GenerateReport> {
-    use rayon::prelude::*;
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     remove_partials(&opts.out)?;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -504,71 +503,58 @@ pub fn generate(
     let renders = RendererPool::new(opts.renderer.clone());
     let mut report = GenerateReport::default();
     let mut manifest = Manifest::new(p);
+    // Spawn planning, split by split (each split's houses in parallel).
+    let mut plans = Vec::with_capacity(opts.splits.len());
     for &split in &opts.splits {
         let ids = lists.for_profile(p, split)?;
         let chosen = plan_split(p, split, &ids, opts, &renders, &pool, progress, &mut report)?;
-        if opts.plan_only {
-            continue;
-        }
-        let job = SplitJob {
-            p,
-            split,
-            ids: &ids,
-            chosen: &chosen,
-            opts,
-            renders: &renders,
-            progress,
-        };
-        let t_eps = std::time::Instant::now();
-        let groups: Vec<(usize, Vec<usize>)> = (0..ids.len())
-            .collect::<Vec<_>>()
-            .chunks(houses_per_group(p, split))
-            .enumerate()
-            .filter(|(g, _)| opts.shard.owns(*g))
-            .map(|(g, h)| (g, h.to_vec()))
-            .collect();
-        let todo: usize = groups
+        plans.push((split, ids, chosen));
+    }
+    if !opts.plan_only {
+        let jobs: Vec<SplitJob> = plans
             .iter()
-            .flat_map(|(_, hs)| hs.iter().map(|&h| chosen[h].len()))
-            .sum();
-        progress.start(
-            &format!("{} episodes", split.name()),
-            todo as u64 * job.episodes_per_instance(),
-        );
-        let mut outputs: Vec<GroupOutput> = pool.install(|| {
-            groups
-                .par_iter()
-                .map(|(g, houses)| job.run_group(*g, houses))
-                .collect::<Result<_>>()
-        })?;
-        progress.finish();
+            .map(|(split, ids, chosen)| SplitJob {
+                p,
+                split: *split,
+                ids,
+                chosen,
+                opts,
+                renders: &renders,
+                progress,
+            })
+            .collect();
+        let t_eps = std::time::Instant::now();
+        let outputs = run_groups(&jobs, opts.workers.max(1), &pool, progress)?;
         report.episode_seconds += t_eps.elapsed().as_secs_f64();
-        outputs.sort_by_key(|o| o.group);
-        let mut entries = Vec::new();
-        for o in &mut outputs {
-            report.groups_kept += o.stats.kept;
-            report.groups_written += o.stats.written;
-            report.episodes_written += o.stats.episodes;
-            report.frames_rendered += o.stats.frames;
-            if o.files.is_empty() {
-                // A kept group's file is listed again with a fresh checksum.
-                let name = format!("{}-00000.parquet", group_stem(split, o.group));
-                o.files
-                    .push(file_entry(&opts.out, &name, TableKind::Episodes, split)?);
+        for (job, mut outputs) in jobs.iter().zip(outputs) {
+            let split = job.split;
+            outputs.sort_by_key(|o| o.group);
+            let mut entries = Vec::new();
+            for o in &mut outputs {
+                report.groups_kept += o.stats.kept;
+                report.groups_written += o.stats.written;
+                report.episodes_written += o.stats.episodes;
+                report.frames_rendered += o.stats.frames;
+                if o.files.is_empty() {
+                    // A kept group's file is listed again with a fresh checksum.
+                    let name = format!("{}-00000.parquet", group_stem(split, o.group));
+                    o.files
+                        .push(file_entry(&opts.out, &name, TableKind::Episodes, split)?);
+                }
+                entries.append(&mut o.files);
             }
-            entries.append(&mut o.files);
+            if opts.shard.k == 1 {
+                // Part 1 writes the instance table of the whole split; a sharded run renders the
+                // first frames of the other parts' houses for it.
+                let rows = if opts.shard.n == 1 {
+                    outputs.into_iter().flat_map(|o| o.instances).collect()
+                } else {
+                    job.all_instances(&pool)?
+                };
+                entries.extend(write_instances(p, split, &opts.out, rows)?);
+            }
+            manifest.add_files(entries);
         }
-        if opts.shard.k == 1 {
-            // Part 1 writes the instance table of the whole split; a sharded run renders the
-            // first frames of the other parts' houses for it.
-            let rows = if opts.shard.n == 1 {
-                outputs.into_iter().flat_map(|o| o.instances).collect()
-            } else {
-                job.all_instances(&pool)?
-            };
-            entries.extend(write_instances(p, split, &opts.out, rows)?);
-        }
-        manifest.add_files(entries);
     }
     if opts.plan_only {
         return Ok(report);
@@ -577,6 +563,72 @@ pub fn generate(
     manifest.files.sort_by(|a, b| a.name.cmp(&b.name));
     manifest.save(&opts.out.join(opts.shard.manifest_name()))?;
     Ok(report)
+}
+
+/// Renders (or keeps) the episode groups of every split — this run's shard of them — on
+/// `workers` threads of `pool`, and returns each split's outputs (in any order). The groups of
+/// all splits share one queue, largest first: a split with fewer groups than workers (`ci`'s val
+/// split is one group) then leaves no core idle, and the last groups to start are small. Each
+/// group is written by one worker exactly as before, so the files do not depend on the order.
+fn run_groups(
+    jobs: &[SplitJob],
+    workers: usize,
+    pool: &rayon::ThreadPool,
+    progress: &dyn Progress,
+) -> Result<Vec<Vec<GroupOutput>>> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    // (split job, group, its houses, its instances)
+    let mut tasks: Vec<(usize, usize, Vec<usize>, u64)> = Vec::new();
+    for (j, job) in jobs.iter().enumerate() {
+        let houses: Vec<usize> = (0..job.ids.len()).collect();
+        for (g, hs) in houses
+            .chunks(houses_per_group(job.p, job.split))
+            .enumerate()
+        {
+            if job.opts.shard.owns(g) {
+                let n: usize = hs.iter().map(|&h| job.chosen[h].len()).sum();
+                tasks.push((j, g, hs.to_vec(), n as u64));
+            }
+        }
+    }
+    // Largest first by frames; the sort is stable, so ties keep split and group order.
+    tasks.sort_by_key(|&(j, _, _, n)| std::cmp::Reverse(n * jobs[j].episodes_per_instance()));
+    progress.start("episodes", tasks.iter().map(|t| t.3).sum());
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let done: Mutex<Vec<Option<Result<GroupOutput>>>> =
+        Mutex::new((0..tasks.len()).map(|_| None).collect());
+    pool.scope(|s| {
+        for _ in 0..workers.min(tasks.len()) {
+            s.spawn(|_| {
+                while !failed.load(Ordering::Relaxed) {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some((j, g, houses, _)) = tasks.get(i) else {
+                        break;
+                    };
+                    let r = jobs[*j].run_group(*g, houses);
+                    failed.fetch_or(r.is_err(), Ordering::Relaxed);
+                    if let Ok(mut d) = done.lock() {
+                        d[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    progress.finish();
+    let done = done
+        .into_inner()
+        .map_err(|_| Error::invalid("episodes", "a worker panicked while storing its group"))?;
+    let mut out: Vec<Vec<GroupOutput>> = jobs.iter().map(|_| Vec::new()).collect();
+    // The first error in queue order (a later group may not have started because of it).
+    for ((j, ..), r) in tasks.iter().zip(done) {
+        match r {
+            Some(r) => out[*j].push(r?),
+            None => break,
+        }
+    }
+    Ok(out)
 }
 
 /// Samples (or reads) every house's spawn plan of a split and allocates the quota.
