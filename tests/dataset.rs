@@ -1,7 +1,7 @@
 //! End-to-end dataset tests on the fixture profile: determinism, resume after SIGKILL,
 //! --shard + merge, verify catching corruption, and Python (pyarrow + pycocotools) reading it.
 mod common;
-use common::{evr, last_json, ok, run, s, tmp};
+use common::{evr, fixture_args, last_json, ok, run, tmp};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::sync::OnceLock;
@@ -11,15 +11,7 @@ fn reference() -> &'static Path {
     static R: OnceLock<PathBuf> = OnceLock::new();
     R.get_or_init(|| {
         let d = tmp("reference");
-        ok(&[
-            "generate",
-            "--profile",
-            "fixture",
-            "--out",
-            d.to_str().unwrap(),
-            "--workers",
-            "2",
-        ]);
+        ok(&fixture_args(&d));
         d
     })
 }
@@ -598,15 +590,7 @@ fn a_group_that_cannot_be_written_fails_the_run_and_the_rerun_keeps_the_rest() {
     // A directory where the val group's file goes: its rename into place fails.
     let blocker = d.join("episodes-val-00000-00000.parquet");
     std::fs::create_dir_all(&blocker).unwrap();
-    let args = [
-        "generate",
-        "--profile",
-        "fixture",
-        "--out",
-        s(&d),
-        "--workers",
-        "2",
-    ];
+    let args = fixture_args(&d);
     let o = run(&args);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "a blocked group must fail the run");

@@ -15,6 +15,7 @@
 //!   `evr reproduce` and the evaluator's curves).
 //! - [`view`]: which episodes (passive, shortest, random, active paths) and frames a model reads.
 //! - [`progress`]: the progress-report trait long library calls take.
+//! - [`queue`]: a work queue of long jobs on a few threads, started in list order.
 
 pub mod actions;
 pub mod bbox;
@@ -26,6 +27,7 @@ pub mod mask;
 pub mod pose;
 pub mod profile;
 pub mod progress;
+pub mod queue;
 pub mod rng;
 pub mod run;
 pub mod score;

@@ -524,7 +524,7 @@ pub fn generate(
             })
             .collect();
         let t_eps = std::time::Instant::now();
-        let outputs = run_groups(&jobs, opts.workers.max(1), &pool, progress)?;
+        let outputs = run_groups(&jobs, opts.workers.max(1), progress)?;
         report.episode_seconds += t_eps.elapsed().as_secs_f64();
         for (job, mut outputs) in jobs.iter().zip(outputs) {
             let split = job.split;
@@ -566,18 +566,15 @@ pub fn generate(
 }
 
 /// Renders (or keeps) the episode groups of every split — this run's shard of them — on
-/// `workers` threads of `pool`, and returns each split's outputs (in any order). The groups of
+/// `workers` threads, and returns each split's outputs (in any order). The groups of
 /// all splits share one queue, largest first: a split with fewer groups than workers (`ci`'s val
 /// split is one group) then leaves no core idle, and the last groups to start are small. Each
 /// group is written by one worker exactly as before, so the files do not depend on the order.
 fn run_groups(
     jobs: &[SplitJob],
     workers: usize,
-    pool: &rayon::ThreadPool,
     progress: &dyn Progress,
 ) -> Result<Vec<Vec<GroupOutput>>> {
-    use std::sync::Mutex;
-    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     // (split job, group, its houses, its instances)
     let mut tasks: Vec<(usize, usize, Vec<usize>, u64)> = Vec::new();
     for (j, job) in jobs.iter().enumerate() {
@@ -595,38 +592,17 @@ fn run_groups(
     // Largest first by frames; the sort is stable, so ties keep split and group order.
     tasks.sort_by_key(|&(j, _, _, n)| std::cmp::Reverse(n * jobs[j].episodes_per_instance()));
     progress.start("episodes", tasks.iter().map(|t| t.3).sum());
-    let next = AtomicUsize::new(0);
-    let failed = AtomicBool::new(false);
-    let done: Mutex<Vec<Option<Result<GroupOutput>>>> =
-        Mutex::new((0..tasks.len()).map(|_| None).collect());
-    pool.scope(|s| {
-        for _ in 0..workers.min(tasks.len()) {
-            s.spawn(|_| {
-                while !failed.load(Ordering::Relaxed) {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some((j, g, houses, _)) = tasks.get(i) else {
-                        break;
-                    };
-                    let r = jobs[*j].run_group(*g, houses);
-                    failed.fetch_or(r.is_err(), Ordering::Relaxed);
-                    if let Ok(mut d) = done.lock() {
-                        d[i] = Some(r);
-                    }
-                }
-            });
-        }
-    });
+    let done = evr_core::queue::run_in_order(
+        &tasks,
+        workers,
+        || {},
+        |(j, g, houses, _)| jobs[*j].run_group(*g, houses),
+    );
     progress.finish();
-    let done = done
-        .into_inner()
-        .map_err(|_| Error::invalid("episodes", "a worker panicked while storing its group"))?;
     let mut out: Vec<Vec<GroupOutput>> = jobs.iter().map(|_| Vec::new()).collect();
-    // The first error in queue order (a later group may not have started because of it).
+    // The first error in queue order (the groups after it may not have started).
     for ((j, ..), r) in tasks.iter().zip(done) {
-        match r {
-            Some(r) => out[*j].push(r?),
-            None => break,
-        }
+        out[*j].push(r?);
     }
     Ok(out)
 }

@@ -67,20 +67,25 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `evr generate` of the fixture profile into `out` on two workers (the reference runs).
+pub fn fixture_args(out: &Path) -> [&str; 7] {
+    [
+        "generate",
+        "--profile",
+        "fixture",
+        "--out",
+        s(out),
+        "--workers",
+        "2",
+    ]
+}
+
 /// The fixture dataset, generated once per test binary.
 pub fn fixture() -> &'static Path {
     static R: OnceLock<PathBuf> = OnceLock::new();
     R.get_or_init(|| {
         let d = tmp("data");
-        ok(&[
-            "generate",
-            "--profile",
-            "fixture",
-            "--out",
-            s(&d),
-            "--workers",
-            "2",
-        ]);
+        ok(&fixture_args(&d));
         d
     })
 }

@@ -113,55 +113,22 @@ pub fn predict_many(
 ) -> Result<Vec<PredictReport>> {
     let workers = workers.clamp(1, jobs.len().max(1));
     let each = (threads / workers).max(1);
+    let one = |job: &PredictOptions| {
+        predict(&PredictOptions {
+            threads: each,
+            ..job.clone()
+        })
+    };
     if workers == 1 {
-        return jobs
-            .iter()
-            .map(|j| {
-                predict(&PredictOptions {
-                    threads: each,
-                    ..j.clone()
-                })
-            })
-            .collect();
+        return jobs.iter().map(one).collect();
     }
-    use std::sync::Mutex;
-    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-    let next = AtomicUsize::new(0);
-    let failed = AtomicBool::new(false);
-    let done: Mutex<Vec<Option<Result<PredictReport>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
-    std::thread::scope(|s| {
-        for _ in 0..workers {
-            s.spawn(|| {
-                crate::device::ops_threads_here(each as i32);
-                while !failed.load(Ordering::Relaxed) {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(job) = jobs.get(i) else { break };
-                    let r = predict(&PredictOptions {
-                        threads: each,
-                        ..job.clone()
-                    });
-                    failed.fetch_or(r.is_err(), Ordering::Relaxed);
-                    if let Ok(mut d) = done.lock() {
-                        d[i] = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    let done = done.into_inner().map_err(|_| crate::Error::Worker {
-        worker: "a prediction worker".into(),
-        panic: "its results lock was poisoned".into(),
-    })?;
-    let mut out = Vec::with_capacity(jobs.len());
-    for r in done {
-        match r {
-            Some(r) => out.push(r?),
-            // Not started because another job failed: that error was returned above.
-            None => break,
-        }
-    }
-    Ok(out)
+    // Each worker's libtorch ops on its own `each` threads.
+    let setup = || {
+        crate::device::ops_threads_here(each as i32);
+    };
+    evr_core::queue::run_in_order(jobs, workers, setup, one)
+        .into_iter()
+        .collect()
 }
 
 /// Predicts every episode of the view and writes the table.

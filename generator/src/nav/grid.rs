@@ -29,40 +29,32 @@ impl Axes {
 /// 8-neighbourhood, which is exact for this metric.
 fn clearance(free: &[bool], nx: usize, nz: usize) -> Vec<u8> {
     let mut d: Vec<u8> = free.iter().map(|&f| if f { u8::MAX } else { 0 }).collect();
-    let at = |i: usize, j: usize| j * nx + i;
-    // Forward pass: the neighbours above and to the left (the outside counts as distance 0).
-    for j in 0..nz {
-        for i in 0..nx {
-            let k = at(i, j);
+    // Forward in scan order over the neighbours already visited (left and the row above), then
+    // backward over the mirrored ones; a neighbour outside the grid counts as distance 0.
+    const PASSES: [(bool, [(i64, i64); 4]); 2] = [
+        (false, [(-1, 0), (0, -1), (-1, -1), (1, -1)]),
+        (true, [(1, 0), (0, 1), (1, 1), (-1, 1)]),
+    ];
+    let n = nx * nz;
+    for (backward, neighbours) in PASSES {
+        for step in 0..n {
+            let k = if backward { n - 1 - step } else { step };
             if d[k] == 0 {
                 continue;
             }
-            let mut m = u8::MAX;
-            let up = j > 0;
-            let left = i > 0;
-            let right = i + 1 < nx;
-            m = m.min(if left { d[k - 1] } else { 0 });
-            m = m.min(if up { d[k - nx] } else { 0 });
-            m = m.min(if up && left { d[k - nx - 1] } else { 0 });
-            m = m.min(if up && right { d[k - nx + 1] } else { 0 });
-            d[k] = d[k].min(m.saturating_add(1));
-        }
-    }
-    // Backward pass: the neighbours below and to the right.
-    for j in (0..nz).rev() {
-        for i in (0..nx).rev() {
-            let k = at(i, j);
-            if d[k] == 0 {
-                continue;
-            }
-            let mut m = u8::MAX;
-            let down = j + 1 < nz;
-            let left = i > 0;
-            let right = i + 1 < nx;
-            m = m.min(if right { d[k + 1] } else { 0 });
-            m = m.min(if down { d[k + nx] } else { 0 });
-            m = m.min(if down && right { d[k + nx + 1] } else { 0 });
-            m = m.min(if down && left { d[k + nx - 1] } else { 0 });
+            let (i, j) = ((k % nx) as i64, (k / nx) as i64);
+            let m = neighbours
+                .iter()
+                .map(|&(di, dj)| {
+                    let (a, b) = (i + di, j + dj);
+                    if a < 0 || b < 0 || a >= nx as i64 || b >= nz as i64 {
+                        0
+                    } else {
+                        d[b as usize * nx + a as usize]
+                    }
+                })
+                .min()
+                .unwrap_or(0);
             d[k] = d[k].min(m.saturating_add(1));
         }
     }

@@ -1103,15 +1103,20 @@ impl Renderer {
         Ok(())
     }
 
-    /// The whole scene's triangles, one specialised shaded pipeline per surface family.
-    fn shaded_draws<'a>(&'a self, gs: &'a GpuScene) -> Vec<Draw<'a>> {
+    /// The shaded draws of surface-sorted triangles in `indices`: one specialised pipeline per
+    /// surface family, over that family's `(first, count)` of `ranges`.
+    fn shaded_draws<'a>(
+        &'a self,
+        indices: &'a wgpu::Buffer,
+        ranges: &[(u32, u32)],
+    ) -> Vec<Draw<'a>> {
         self.pipelines
             .shaded
             .iter()
-            .zip(&gs.surface_ranges)
+            .zip(ranges)
             .map(|(pipeline, &range)| Draw {
                 pipeline,
-                indices: Some(&gs.sorted),
+                indices: Some(indices),
                 range,
             })
             .collect()
@@ -1192,7 +1197,6 @@ impl Renderer {
         let mut enc = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
-        let all = self.shaded_draws(gs);
         let plane = slot.plane_size();
         let [colour, ids, depth_m, depth_b, _, cover] = &t.views;
         for k in 0..poses.len() {
@@ -1206,27 +1210,13 @@ impl Renderer {
                 Self::attachment(depth_m, false),
             ];
             let depth_buffer = Some((depth_b, clear, wgpu::StoreOp::Discard));
-            let kept: Vec<Draw<'_>>;
             let shaded = match (&culled, &self.culled) {
-                (Some(ranges), Some(b)) => {
-                    kept = self
-                        .pipelines
-                        .shaded
-                        .iter()
-                        .zip(&ranges[k])
-                        .map(|(pipeline, &range)| Draw {
-                            pipeline,
-                            indices: Some(b),
-                            range,
-                        })
-                        .collect();
-                    &kept
-                }
-                // Not culling, or no triangle of the batch reaches the image: nothing to draw.
-                (Some(_), None) => &[][..],
-                (None, _) => &all[..],
+                (None, _) => self.shaded_draws(&gs.sorted, &gs.surface_ranges),
+                (Some(ranges), Some(b)) => self.shaded_draws(b, &ranges[k]),
+                // No triangle of the batch reaches the image: nothing to draw.
+                (Some(_), None) => Vec::new(),
             };
-            self.pass(&mut enc, gs, &targets, depth_buffer, k, shaded, None);
+            self.pass(&mut enc, gs, &targets, depth_buffer, k, &shaded, None);
             let planes = [&t.colour, &t.ids, &t.depth_m];
             for (n, tex) in planes
                 .into_iter()
