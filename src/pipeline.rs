@@ -1,10 +1,11 @@
 //! The whole benchmark on one profile (`evr reproduce`): generate → verify → statistics →
-//! stage 1 (PP and SP) → stage 2 (the policy) → rollouts (val, test, train) → stage 3 (AP) →
-//! predictions for Table 1's seven rows and the control AP/PP* → evaluation. Every step is
-//! skipped when its outputs exist (a finished run's `report.json`, a rollout whose manifest
-//! names the current policy, a predictions summary, a verify marker naming the manifest's
-//! hash), so a killed run resumes where it stopped; an unfinished training run is resumed from
-//! its last checkpoint.
+//! one graph of jobs — stage 1 (PP, then SP from the same seed's PP), stage 2 (the policy),
+//! rollouts (val, train, test), stage 3 (AP), predictions for Table 1's seven rows and the
+//! control AP/PP* — run side by side where one does not need another's output (on a CPU one
+//! libtorch thread per job on two cores) → evaluation. Every job is skipped when its outputs
+//! exist (a finished run's `report.json`, a rollout whose manifest names the current policy, a
+//! predictions table, a verify marker naming the manifest's hash), so a killed run resumes
+//! where it stopped; an unfinished training run is resumed from its last checkpoint.
 //!
 //! Layout under `OUT` (the dataset directory): `runs/{pp,sp,policy,ap}`, `rollouts/{val,test,
 //! train}`, `predictions/<row>/`, `rows.json` and `results/`. With several training seeds
@@ -12,9 +13,12 @@
 //! and keeps these names; seed s of the others trains `runs/{pp,sp,ap}-seed<s>` and predicts
 //! into `predictions-seed<s>/<row>/`. The policy is trained once, on the first seed's SP model,
 //! and its rollouts serve every seed's AP run (stage 2 is the longest step; the seeds measure
-//! the perception's training noise).
+//! the perception's training noise). A job's numbers depend on its thread count (libtorch's
+//! reductions split by thread), which is `threads / lanes` (see [`lanes`]), not on the order
+//! or company the jobs run in.
 use anyhow::{Context, Result};
 use evr_core::profile::Split;
+use evr_core::queue::{Node, run_graph};
 use evr_core::run::RunDir;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{MANIFEST_FILE, Manifest};
@@ -26,7 +30,7 @@ use evr_trainer::device::DeviceSpec;
 use evr_trainer::model::config::{ModelConfig, WarmStart};
 use evr_trainer::policy::reinforce::{self, PolicyTrainOptions};
 use evr_trainer::policy::rollout::{RolloutOptions, rollout};
-use evr_trainer::predict::{PredictOptions, predict_many, stem};
+use evr_trainer::predict::{PredictOptions, predict, stem};
 use evr_trainer::train::{self, Stage, TrainOptions};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -53,7 +57,7 @@ pub struct PipelineOptions {
 }
 
 /// The steps in order, for the progress lines.
-const STEPS: usize = 10;
+const STEPS: usize = 5;
 
 /// Runs step `n` of [`STEPS`], logging its start and how it ended (`f`'s answer: "kept",
 /// "trained", …) with its time.
@@ -166,25 +170,15 @@ pub fn reproduce(
             n: o.seeds.unwrap_or(cfg.training.seeds).max(1),
         },
         warm_start: cfg.training.warm_start,
+        lanes: lanes(o),
     };
-    step(4, "stage 1, passive (PP)", || run.perception(TrainRun::Pp))?;
-    step(5, "stage 1, shortest paths (SP)", || {
-        run.perception(TrainRun::Sp)
-    })?;
-    step(6, "stage 2, the policy", || run.policy())?;
-    step(7, "rollouts of the policy (val, test, train)", || {
-        run.rollouts()
-    })?;
-    step(8, "stage 3, active paths (AP)", || {
-        run.perception(TrainRun::Ap)
-    })?;
     step(
-        9,
-        "predictions for the seven rows of Table 1 and the control AP/PP*",
-        || run.predictions(),
+        4,
+        "training (PP, SP, the policy, AP), rollouts and predictions",
+        || run.jobs(),
     )?;
     let mut results = PathBuf::new();
-    step(10, "evaluation: Table 1, intervals, figures", || {
+    step(5, "evaluation: Table 1, intervals, figures", || {
         let r = evr_evaluator::evaluate_run(&evr_evaluator::EvalOptions {
             run: o.out.clone(),
             step: None,
@@ -202,6 +196,20 @@ pub fn reproduce(
         results,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Jobs of step 4 that run side by side on a CPU, at most: one libtorch thread each on a
+/// 2-core box (one small model's ops spread over two cores spend a quarter of their time in
+/// OpenMP's synchronisation), a few threads each on a larger one.
+const MAX_CPU_LANES: usize = 4;
+
+/// How many of step 4's jobs run at once: on a CPU one per thread up to [`MAX_CPU_LANES`]
+/// (each with `threads / lanes` threads), on a GPU one (the device is shared).
+fn lanes(o: &PipelineOptions) -> usize {
+    match o.device {
+        DeviceSpec::Cpu => o.threads.clamp(1, MAX_CPU_LANES),
+        DeviceSpec::Cuda(_) => 1,
+    }
 }
 
 /// Step 2: verifies the dataset once per manifest (a marker file holds the manifest's hash).
@@ -230,62 +238,196 @@ fn card(data: &Path) -> Result<String> {
     Ok("written".into())
 }
 
-/// Steps 4–9 of one pipeline: its options, training seeds and SP's start.
+/// Step 4 of one pipeline: its options, training seeds, SP's start and how many jobs run at once.
 struct Run<'a> {
     o: &'a PipelineOptions,
     seeds: Seeds,
     warm_start: WarmStart,
+    lanes: usize,
+}
+
+/// One job of step 4.
+#[derive(Debug, Clone)]
+enum Job {
+    /// A perception run (PP, SP or AP) of training seed k.
+    Train(TrainRun, usize),
+    /// Stage 2, once, against the first seed's SP model.
+    Policy,
+    /// The policy's paths on one split.
+    Rollout(Split),
+    /// One predictions table (a row of one seed), with its row's name for the log.
+    Predict(Box<PredictOptions>, RowName),
 }
 
 impl Run<'_> {
-    /// Steps 4, 5 and 8: trains (or resumes, or keeps) the perception run once per seed. SP
-    /// starts where the config says: from scratch, or from the same seed's PP model (the
-    /// stand-in for the paper's ImageNet start that both rows share); AP from the seed's SP.
-    fn perception(&self, run: TrainRun) -> Result<String> {
-        let (o, data) = (self.o, &self.o.out);
-        let mut hows = Vec::new();
-        for k in 0..self.seeds.n {
-            let (stage, train_dir, val_dir, from) = match run {
-                TrainRun::Pp => (Stage::One, data.clone(), data.clone(), None),
-                TrainRun::Sp => {
-                    let warm = self.warm_start == WarmStart::Passive;
-                    let from = warm.then(|| o.seed_run(TrainRun::Pp, &self.seeds, k));
-                    (Stage::One, data.clone(), data.clone(), from)
-                }
-                TrainRun::Ap => (
-                    Stage::Three,
-                    o.rollout_dir(Split::Train),
-                    o.rollout_dir(Split::Val),
-                    Some(o.seed_run(TrainRun::Sp, &self.seeds, k)),
-                ),
-            };
-            hows.push(train_step(&TrainOptions {
-                stage,
-                paths: run.paths(),
-                data: train_dir,
-                val_data: val_dir,
-                config: o.model_config(),
-                out: o.seed_run(run, &self.seeds, k),
-                from,
-                weights: None,
-                device: o.device,
-                precision: o.precision,
-                threads: o.threads,
-                seed: self.seeds.seed(k),
-                epochs: None,
-                train_instances: None,
-                val_instances: None,
-                checkpoint_every: 25,
-                stop_after: None,
-            })?);
-        }
-        Ok(match hows.as_slice() {
-            [one] => one.to_string(),
-            _ => format!("{} ({} seeds)", hows.join(", "), hows.len()),
-        })
+    /// libtorch (and decoding, rendering) threads of each job.
+    fn threads(&self) -> usize {
+        (self.o.threads / self.lanes).max(1)
     }
 
-    /// Step 6: the policy, once, against the first seed's SP model.
+    /// What the log calls a job.
+    fn label(&self, job: &Job) -> String {
+        match job {
+            Job::Train(run, k) => format!(
+                "stage {}, {} seed {}",
+                if *run == TrainRun::Ap { 3 } else { 1 },
+                run.dir().to_uppercase(),
+                self.seeds.seed(*k)
+            ),
+            Job::Policy => "stage 2, the policy".into(),
+            Job::Rollout(split) => format!("rollouts of the policy ({})", split.name()),
+            Job::Predict(p, row) => format!("predictions {} ({})", row.name(), p.out.display()),
+        }
+    }
+
+    /// Step 4: every training run, the rollouts and the predictions as one graph of jobs,
+    /// `lanes` at a time, each starting when what it reads is made: PP → SP (from the same
+    /// seed's PP) → AP, the policy after the first seed's SP, the rollouts after the policy,
+    /// AP after the val and train rollouts, each predictions table after its model (and the
+    /// test rollout for the active rows); then `rows.json`. The list order is the priority: the
+    /// first seed's chain to the policy and the rollouts first, the other seeds beside it.
+    /// Every job is skipped when its outputs exist (a finished run, a rollout naming the
+    /// current policy, a predictions table), so a killed run resumes where it stopped.
+    fn jobs(&self) -> Result<String> {
+        let n = self.seeds.n;
+        let warm = self.warm_start == WarmStart::Passive;
+        let stage1 = |nodes: &mut Vec<Node<Job>>, k: usize| {
+            let pp = add(nodes, Job::Train(TrainRun::Pp, k), vec![]);
+            let sp_after = if warm { vec![pp] } else { vec![] };
+            (pp, add(nodes, Job::Train(TrainRun::Sp, k), sp_after))
+        };
+        let mut nodes = Vec::new();
+        let mut pp_sp = vec![stage1(&mut nodes, 0)];
+        let policy = add(&mut nodes, Job::Policy, vec![pp_sp[0].1]);
+        let [val_roll, train_roll, test_roll] = [Split::Val, Split::Train, Split::Test]
+            .map(|split| add(&mut nodes, Job::Rollout(split), vec![policy]));
+        for k in 1..n {
+            pp_sp.push(stage1(&mut nodes, k));
+        }
+        let ap: Vec<usize> = (0..n)
+            .map(|k| {
+                let after = vec![pp_sp[k].1, val_roll, train_roll];
+                add(&mut nodes, Job::Train(TrainRun::Ap, k), after)
+            })
+            .collect();
+        let (rows, predictions) = self.predictions();
+        let first_prediction = nodes.len();
+        for (k, row, p) in predictions {
+            let mut after = vec![match row.train_run() {
+                TrainRun::Pp => pp_sp[k].0,
+                TrainRun::Sp => pp_sp[k].1,
+                TrainRun::Ap => ap[k],
+            }];
+            if p.paths == Paths::Active {
+                after.push(test_roll);
+            }
+            add(&mut nodes, Job::Predict(Box::new(p), row), after);
+        }
+        let threads = self.threads();
+        tracing::info!(
+            "[4/{STEPS}] {} jobs, {} at a time with {threads} thread(s) each",
+            nodes.len(),
+            self.lanes
+        );
+        let results = run_graph(
+            &nodes,
+            self.lanes,
+            || {
+                evr_trainer::device::ops_threads_here(threads as i32);
+            },
+            |job| {
+                let label = self.label(job);
+                tracing::info!("[4/{STEPS}] {label}");
+                let started = Instant::now();
+                let how = self.job(job).with_context(|| format!("step 4, {label}"))?;
+                tracing::info!(
+                    "[4/{STEPS}] {label}: {how} in {:.1} s",
+                    started.elapsed().as_secs_f64()
+                );
+                Ok::<_, anyhow::Error>(how)
+            },
+        );
+        let mut ran = 0;
+        for r in results {
+            match r {
+                Some(Ok(how)) => ran += usize::from(how != "kept"),
+                Some(Err(e)) => return Err(e),
+                None => {}
+            }
+        }
+        let predicted = nodes.len() - first_prediction;
+        write_run(
+            &self.o.out,
+            &RunFile {
+                data: Some(".".into()),
+                rollout: Some(Path::new("rollouts").join(Split::Test.name())),
+                rows,
+                pairs: None,
+                bootstrap: Default::default(),
+            },
+        )?;
+        Ok(format!(
+            "{ran} of {} jobs ran; {predicted} of {} predicted",
+            nodes.len(),
+            RowName::ALL.len() * n
+        ))
+    }
+
+    /// Runs one job; says "kept" when its outputs were there.
+    fn job(&self, job: &Job) -> Result<String> {
+        match job {
+            Job::Train(run, k) => self.perception(*run, *k),
+            Job::Policy => self.policy(),
+            Job::Rollout(split) => self.rollout(*split),
+            Job::Predict(p, _) => {
+                predict(p)?;
+                Ok("predicted".into())
+            }
+        }
+    }
+
+    /// Trains (or resumes, or keeps) the perception run of seed `k`. SP starts where the
+    /// config says: from scratch, or from the same seed's PP model (the stand-in for the
+    /// paper's ImageNet start that both rows share); AP from the seed's SP.
+    fn perception(&self, run: TrainRun, k: usize) -> Result<String> {
+        let (o, data) = (self.o, &self.o.out);
+        let (stage, train_dir, val_dir, from) = match run {
+            TrainRun::Pp => (Stage::One, data.clone(), data.clone(), None),
+            TrainRun::Sp => {
+                let warm = self.warm_start == WarmStart::Passive;
+                let from = warm.then(|| o.seed_run(TrainRun::Pp, &self.seeds, k));
+                (Stage::One, data.clone(), data.clone(), from)
+            }
+            TrainRun::Ap => (
+                Stage::Three,
+                o.rollout_dir(Split::Train),
+                o.rollout_dir(Split::Val),
+                Some(o.seed_run(TrainRun::Sp, &self.seeds, k)),
+            ),
+        };
+        Ok(train_step(&TrainOptions {
+            stage,
+            paths: run.paths(),
+            data: train_dir,
+            val_data: val_dir,
+            config: o.model_config(),
+            out: o.seed_run(run, &self.seeds, k),
+            from,
+            weights: None,
+            device: o.device,
+            precision: o.precision,
+            threads: self.threads(),
+            seed: self.seeds.seed(k),
+            epochs: None,
+            train_instances: None,
+            val_instances: None,
+            checkpoint_every: 25,
+            stop_after: None,
+        })?
+        .into())
+    }
+
+    /// Stage 2: the policy, once, against the first seed's SP model.
     fn policy(&self) -> Result<String> {
         let o = self.o;
         let policy_dir = o.run("policy");
@@ -305,8 +447,8 @@ impl Run<'_> {
                 out: policy_dir,
                 device: o.device,
                 precision: o.precision,
-                threads: o.threads,
-                workers: o.threads.max(1),
+                threads: self.threads(),
+                workers: self.threads(),
                 backend: o.renderer.backend,
                 adapter: o.renderer.adapter_filter.clone(),
                 seed: self.seeds.first,
@@ -321,47 +463,40 @@ impl Run<'_> {
         Ok("trained".into())
     }
 
-    /// Step 7: the policy's paths for every instance of val, test and train (a rollout is
-    /// kept when its manifest names the current policy).
-    fn rollouts(&self) -> Result<String> {
+    /// The policy's paths for every instance of `split` (kept when the rollout's manifest
+    /// names the current policy).
+    fn rollout(&self, split: Split) -> Result<String> {
         let o = self.o;
         let policy_dir = o.run("policy");
         let policy_sha = sha256_file(&RunDir::checkpoint_named(&policy_dir))?;
-        let mut made = Vec::new();
-        for split in [Split::Val, Split::Test, Split::Train] {
-            let dir = o.rollout_dir(split);
-            let current = Manifest::load_dir(&dir)
-                .ok()
-                .and_then(|m| m.rollout)
-                .is_some_and(|r| r.policy_sha256 == policy_sha);
-            if !current {
-                rollout(&RolloutOptions {
-                    policy: policy_dir.clone(),
-                    data: o.out.clone(),
-                    split,
-                    out: dir.clone(),
-                    device: o.device,
-                    precision: o.precision,
-                    threads: o.threads,
-                    workers: o.threads.max(1),
-                    renderer: o.renderer.clone(),
-                    instances: None,
-                })?;
-                evr_evaluator::card::write(&dir)?;
-                made.push(split.name());
-            }
+        let dir = o.rollout_dir(split);
+        let current = Manifest::load_dir(&dir)
+            .ok()
+            .and_then(|m| m.rollout)
+            .is_some_and(|r| r.policy_sha256 == policy_sha);
+        if current {
+            return Ok("kept".into());
         }
-        Ok(if made.is_empty() {
-            "kept".into()
-        } else {
-            format!("rendered {}", made.join(", "))
-        })
+        rollout(&RolloutOptions {
+            policy: policy_dir.clone(),
+            data: o.out.clone(),
+            split,
+            out: dir.clone(),
+            device: o.device,
+            precision: o.precision,
+            threads: self.threads(),
+            workers: self.threads(),
+            renderer: o.renderer.clone(),
+            instances: None,
+        })?;
+        evr_evaluator::card::write(&dir)?;
+        Ok("rendered".into())
     }
 
-    /// Step 9: every row's predictions table per seed (kept when present), then `rows.json`.
-    /// The rows, their models and views are the evaluator's (`RowName::def`); the active
-    /// paths are the policy's, in its test rollout.
-    fn predictions(&self) -> Result<String> {
+    /// Every row's predictions table per seed that is not there yet (seed k, row, options),
+    /// and the rows of `rows.json`. The rows, their models and views are the evaluator's
+    /// (`RowName::def`); the active paths are the policy's, in its test rollout.
+    fn predictions(&self) -> (Vec<RunRow>, Vec<(usize, RowName, PredictOptions)>) {
         let (o, data) = (self.o, &self.o.out);
         let test_roll = o.rollout_dir(Split::Test);
         let mut rows = Vec::new();
@@ -381,44 +516,36 @@ impl Run<'_> {
                 let out = data.join(&folder);
                 let file = format!("{name}-00000.parquet");
                 if !(out.join(format!("{name}.json")).is_file() && out.join(&file).is_file()) {
-                    jobs.push(PredictOptions {
-                        model: o.seed_run(row.train_run(), &self.seeds, k),
-                        data: dir.to_path_buf(),
-                        split: Split::Test,
-                        paths,
-                        replicate_first: replicate,
-                        out,
-                        device: o.device,
-                        precision: o.precision,
-                        threads: o.threads,
-                        batch: 8,
-                        instances: None,
-                    });
+                    jobs.push((
+                        k,
+                        row,
+                        PredictOptions {
+                            model: o.seed_run(row.train_run(), &self.seeds, k),
+                            data: dir.to_path_buf(),
+                            split: Split::Test,
+                            paths,
+                            replicate_first: replicate,
+                            out,
+                            device: o.device,
+                            precision: o.precision,
+                            threads: self.threads(),
+                            batch: 8,
+                            instances: None,
+                        },
+                    ));
                 }
                 tables.push(folder.join(file));
             }
             rows.push(RunRow::seeds(row, tables));
         }
-        // On a CPU the views run side by side, a core each (up to 4 at once: memory); on a GPU
-        // one at a time.
-        let workers = match o.device {
-            DeviceSpec::Cpu => o.threads.min(4),
-            DeviceSpec::Cuda(_) => 1,
-        };
-        let predicted = predict_many(&jobs, workers, o.threads)?.len();
-        let n = rows.len() * self.seeds.n;
-        write_run(
-            data,
-            &RunFile {
-                data: Some(".".into()),
-                rollout: Some(Path::new("rollouts").join(Split::Test.name())),
-                rows,
-                pairs: None,
-                bootstrap: Default::default(),
-            },
-        )?;
-        Ok(format!("{predicted} of {n} predicted"))
+        (rows, jobs)
     }
+}
+
+/// Appends a job waiting for `after` to the graph; returns its index.
+fn add(nodes: &mut Vec<Node<Job>>, item: Job, after: Vec<usize>) -> usize {
+    nodes.push(Node { item, after });
+    nodes.len() - 1
 }
 
 /// Trains a perception run, resumes an unfinished one, or keeps a finished one.

@@ -140,17 +140,30 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     for (k, word) in [
         (2, "already verified"),
         (3, "kept"),
-        (4, "kept"),
-        (5, "kept"),
-        (6, "kept"),
-        (7, "kept"),
-        (8, "kept"),
-        (9, "0 of 16 predicted"),
+        (4, "0 of 10 jobs ran; 0 of 16 predicted"),
     ] {
-        let tag = format!("[{k}/10]");
+        let tag = format!("[{k}/5]");
         assert!(
             log.lines().any(|l| l.contains(&tag) && l.contains(word)),
             "step {k} not skipped:\n{log}"
+        );
+    }
+    // Step 4's jobs: two seeds' PP, SP and AP, the policy and three rollouts, each kept.
+    let jobs: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("[4/5] ") && l.contains(": kept in "))
+        .collect();
+    assert_eq!(jobs.len(), 10, "{log}");
+    for job in [
+        "stage 1, PP seed 2019",
+        "stage 1, SP seed 2020",
+        "stage 3, AP seed 2020",
+        "stage 2, the policy",
+        "rollouts of the policy (train)",
+    ] {
+        assert!(
+            jobs.iter().any(|l| l.contains(job)),
+            "{job} not kept:\n{log}"
         );
     }
 

@@ -15,7 +15,8 @@
 //!   `evr reproduce` and the evaluator's curves).
 //! - [`view`]: which episodes (passive, shortest, random, active paths) and frames a model reads.
 //! - [`progress`]: the progress-report trait long library calls take.
-//! - [`queue`]: a work queue of long jobs on a few threads, started in list order.
+//! - [`queue`]: a work queue of long jobs on a few threads, started in list order (or when the
+//!   jobs they wait for have finished).
 
 pub mod actions;
 pub mod bbox;
