@@ -1,7 +1,8 @@
 //! End-to-end perception tests on the fixture dataset (generated once per test binary): the
 //! loader's order and batches, named errors on broken shards, a tiny model overfitting a few
-//! real episodes, SIGKILL + `--resume` ending bit-identical to an uninterrupted run, and
-//! `evr predict` writing a predictions table that reads back.
+//! real episodes, SIGKILL + `--resume` ending bit-identical to an uninterrupted run,
+//! `evr predict` writing a predictions table that reads back, and two training runs side by
+//! side ending at the bytes of the same runs one after the other.
 use evr_core::categories::Category;
 use evr_core::mask::Mask;
 use evr_core::profile::Split;
@@ -574,4 +575,66 @@ fn a_stage_one_run_warm_started_from_another_starts_at_its_weights() {
     for d in [source, warm, cold, both] {
         std::fs::remove_dir_all(d).ok();
     }
+}
+
+/// Two stage-1 runs side by side on one thread each, as `evr reproduce` runs its jobs on a
+/// CPU (`evr_core::queue::run_graph`), end at the checkpoints of the same runs one after the
+/// other: a job's numbers depend on its own thread count, not on the job beside it.
+#[test]
+fn training_runs_side_by_side_end_at_the_bytes_of_runs_one_after_the_other() {
+    use evr_core::queue::{Node, run_graph};
+    use evr_trainer::train::{Stage, TrainOptions, train};
+    let root = tmp("side-by-side");
+    let run = |tag: &str, seed: u64| root.join(format!("{tag}-{seed}"));
+    let nodes = |tag: &str| -> Vec<Node<TrainOptions>> {
+        [3, 4]
+            .map(|seed| Node {
+                item: TrainOptions {
+                    stage: Stage::One,
+                    paths: Paths::Shortest,
+                    data: fixture().to_path_buf(),
+                    val_data: fixture().to_path_buf(),
+                    config: FIXTURE_MODEL.into(),
+                    out: run(tag, seed),
+                    from: None,
+                    weights: None,
+                    device: Default::default(),
+                    precision: Default::default(),
+                    threads: 1,
+                    seed,
+                    epochs: Some(1),
+                    train_instances: Some(6),
+                    val_instances: Some(2),
+                    checkpoint_every: 25,
+                    stop_after: None,
+                },
+                after: vec![],
+            })
+            .into()
+    };
+    for (tag, workers) in [("serial", 1), ("parallel", 2)] {
+        let done = run_graph(
+            &nodes(tag),
+            workers,
+            || {
+                evr_trainer::device::ops_threads_here(1);
+            },
+            |o| train(o, false),
+        );
+        assert!(
+            done.iter().all(|r| matches!(r, Some(Ok(_)))),
+            "{tag}: {done:?}"
+        );
+    }
+    for seed in [3, 4] {
+        for f in [
+            "checkpoints/last.safetensors",
+            "checkpoints/best.safetensors",
+        ] {
+            let a = std::fs::read(run("serial", seed).join(f)).unwrap();
+            let b = std::fs::read(run("parallel", seed).join(f)).unwrap();
+            assert!(a == b, "seed {seed}: {f} differs side by side");
+        }
+    }
+    std::fs::remove_dir_all(&root).ok();
 }

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod data;
 pub mod device;
+pub mod init;
 pub mod learner;
 pub mod model;
 pub mod policy;

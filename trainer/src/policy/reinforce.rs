@@ -558,7 +558,7 @@ impl Task for Reinforce<'_> {
 
     fn rescore(&mut self, best: &Path) -> Result<PolicyEval> {
         let vs = nn::VarStore::new(self.device);
-        let net = PolicyNet::new(&vs, &self.cfg)?;
+        let net = crate::init::with_generator(None, || PolicyNet::new(&vs, &self.cfg))?;
         checkpoint::load(best, &vs, None)?;
         let envs = self.cfg.training.envs;
         greedy_on_val(&mut self.env, &net, &self.val_set, envs, self.device)
@@ -626,9 +626,8 @@ fn fit(
     )?;
     let t_max = env.steps();
 
-    tch::manual_seed(opts.seed as i64);
     let vs = nn::VarStore::new(device);
-    let net = PolicyNet::new(&vs, &cfg)?;
+    let net = crate::init::with_generator(Some(opts.seed), || PolicyNet::new(&vs, &cfg))?;
     let optim = Optim {
         rms: RmsProp::new(&vs, tc.alpha, tc.eps),
         ema: Tensor::zeros([t_max as i64], (Kind::Double, Device::Cpu)),

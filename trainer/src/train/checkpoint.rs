@@ -217,7 +217,7 @@ pub fn load_trained<C, N>(
         })?;
     let config = load_config(&run.config_file())?;
     let vs = nn::VarStore::new(device);
-    let net = build(&vs, &config)?;
+    let net = crate::init::with_generator(None, || build(&vs, &config))?;
     load(&checkpoint, &vs, None)?;
     Ok(Trained {
         vs,

@@ -348,9 +348,9 @@ fn fit(
     let stage = opts.stage.settings(&cfg).clone();
     let epochs = opts.epochs.unwrap_or(stage.epochs) as u64;
 
-    tch::manual_seed(opts.seed as i64);
     let vs = nn::VarStore::new(device);
-    let mut model = TemporalMaskRcnn::new(&vs, &cfg)?;
+    let mut model =
+        crate::init::with_generator(Some(opts.seed), || TemporalMaskRcnn::new(&vs, &cfg))?;
     model.set_precision(opts.precision);
     match (opts.stage, &opts.from, &opts.weights) {
         (_, Some(_), Some(_)) => {

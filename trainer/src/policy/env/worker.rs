@@ -39,7 +39,8 @@ impl Worker {
     /// [`TemporalMaskRcnn`] built from `cfg`).
     pub(super) fn new(opts: &EnvOptions, vs: &nn::VarStore, cfg: &ModelConfig) -> Result<Worker> {
         let mut wvs = nn::VarStore::new(opts.device);
-        let mut perception = TemporalMaskRcnn::new(&wvs, cfg)?;
+        let mut perception =
+            crate::init::with_generator(None, || TemporalMaskRcnn::new(&wvs, cfg))?;
         perception.set_precision(opts.precision);
         wvs.copy(vs)?;
         for (_, mut v) in wvs.variables() {
