@@ -260,6 +260,11 @@ enum Job {
 }
 
 impl Run<'_> {
+    /// Whether SP starts from the same seed's PP (the config's warm start).
+    fn sp_from_pp(&self) -> bool {
+        self.warm_start == WarmStart::Passive
+    }
+
     /// libtorch (and decoding, rendering) threads of each job.
     fn threads(&self) -> usize {
         (self.o.threads / self.lanes).max(1)
@@ -290,10 +295,9 @@ impl Run<'_> {
     /// current policy, a predictions table), so a killed run resumes where it stopped.
     fn jobs(&self) -> Result<String> {
         let n = self.seeds.n;
-        let warm = self.warm_start == WarmStart::Passive;
         let stage1 = |nodes: &mut Vec<Node<Job>>, k: usize| {
             let pp = add(nodes, Job::Train(TrainRun::Pp, k), vec![]);
-            let sp_after = if warm { vec![pp] } else { vec![] };
+            let sp_after = if self.sp_from_pp() { vec![pp] } else { vec![] };
             (pp, add(nodes, Job::Train(TrainRun::Sp, k), sp_after))
         };
         let mut nodes = Vec::new();
@@ -323,18 +327,17 @@ impl Run<'_> {
             }
             add(&mut nodes, Job::Predict(Box::new(p), row), after);
         }
-        let threads = self.threads();
         tracing::info!(
-            "[4/{STEPS}] {} jobs, {} at a time with {threads} thread(s) each",
+            "[4/{STEPS}] {} jobs, {} at a time with {} thread(s) each",
             nodes.len(),
-            self.lanes
+            self.lanes,
+            self.threads()
         );
+        // Every job sets its own thread's libtorch thread count from its options' `threads`.
         let results = run_graph(
             &nodes,
             self.lanes,
-            || {
-                evr_trainer::device::ops_threads_here(threads as i32);
-            },
+            || {},
             |job| {
                 let label = self.label(job);
                 tracing::info!("[4/{STEPS}] {label}");
@@ -394,8 +397,9 @@ impl Run<'_> {
         let (stage, train_dir, val_dir, from) = match run {
             TrainRun::Pp => (Stage::One, data.clone(), data.clone(), None),
             TrainRun::Sp => {
-                let warm = self.warm_start == WarmStart::Passive;
-                let from = warm.then(|| o.seed_run(TrainRun::Pp, &self.seeds, k));
+                let from = self
+                    .sp_from_pp()
+                    .then(|| o.seed_run(TrainRun::Pp, &self.seeds, k));
                 (Stage::One, data.clone(), data.clone(), from)
             }
             TrainRun::Ap => (

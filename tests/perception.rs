@@ -6,10 +6,11 @@
 use evr_core::categories::Category;
 use evr_core::mask::Mask;
 use evr_core::profile::Split;
+use evr_core::queue::{Node, run_graph};
 use evr_core::shards::{PredictionRecord, read_file};
 use evr_trainer::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use evr_trainer::model::config::ModelConfig;
-use evr_trainer::predict::{PredictOptions, predict_many};
+use evr_trainer::predict::{PredictOptions, PredictReport, predict};
 use std::path::Path;
 
 mod common;
@@ -265,8 +266,9 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
         assert!((total - 1.0).abs() < 1e-4);
     }
 
-    // Several views at once (as `evr reproduce` predicts its rows) give the tables of one at a
-    // time, byte for byte; the replicated view shares its backbone pass across the steps.
+    // Several views at once (as `evr reproduce` predicts its rows: `run_graph`, one thread
+    // each) give the tables of one at a time, byte for byte; the replicated view shares its
+    // backbone pass across the steps.
     let views = [
         (Paths::Shortest, false),
         (Paths::Shortest, true),
@@ -290,9 +292,22 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
             })
             .collect()
     };
+    let predict_all = |jobs: Vec<PredictOptions>, workers: usize| {
+        let nodes: Vec<Node<PredictOptions>> = jobs
+            .into_iter()
+            .map(|item| Node {
+                item,
+                after: vec![],
+            })
+            .collect();
+        run_graph(&nodes, workers, || {}, predict)
+            .into_iter()
+            .flatten()
+            .collect::<evr_trainer::Result<Vec<PredictReport>>>()
+    };
     let (one, many) = (tmp("pred-one"), tmp("pred-many"));
-    let serial = predict_many(&jobs(&one), 1, 1).unwrap();
-    let parallel = predict_many(&jobs(&many), 2, 2).unwrap();
+    let serial = predict_all(jobs(&one), 1).unwrap();
+    let parallel = predict_all(jobs(&many), 2).unwrap();
     assert_eq!(serial.len(), 3);
     for (a, b) in serial.iter().zip(&parallel) {
         assert_eq!(a.rows, b.rows);
@@ -316,7 +331,7 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
     // A bad job fails the batch with its error.
     let mut bad = jobs(&many);
     bad[1].model = many.join("no-such-model");
-    assert!(predict_many(&bad, 2, 2).is_err());
+    assert!(predict_all(bad, 2).is_err());
     std::fs::remove_dir_all(&one).ok();
     std::fs::remove_dir_all(&many).ok();
     std::fs::remove_dir_all(&out).ok();
@@ -582,7 +597,6 @@ fn a_stage_one_run_warm_started_from_another_starts_at_its_weights() {
 /// other: a job's numbers depend on its own thread count, not on the job beside it.
 #[test]
 fn training_runs_side_by_side_end_at_the_bytes_of_runs_one_after_the_other() {
-    use evr_core::queue::{Node, run_graph};
     use evr_trainer::train::{Stage, TrainOptions, train};
     let root = tmp("side-by-side");
     let run = |tag: &str, seed: u64| root.join(format!("{tag}-{seed}"));
@@ -613,14 +627,8 @@ fn training_runs_side_by_side_end_at_the_bytes_of_runs_one_after_the_other() {
             .into()
     };
     for (tag, workers) in [("serial", 1), ("parallel", 2)] {
-        let done = run_graph(
-            &nodes(tag),
-            workers,
-            || {
-                evr_trainer::device::ops_threads_here(1);
-            },
-            |o| train(o, false),
-        );
+        // Each run sets its own thread's libtorch thread count (`threads: 1`).
+        let done = run_graph(&nodes(tag), workers, || {}, |o| train(o, false));
         assert!(
             done.iter().all(|r| matches!(r, Some(Ok(_)))),
             "{tag}: {done:?}"

@@ -1,8 +1,8 @@
 //! A work queue: a few threads take the items of a list in order, each running a job to the
 //! end; one failure stops new items from starting. Used where jobs are few and long and a
-//! static split would leave a thread idle (the generator's episode groups, the predictions of
-//! `evr reproduce`); [`run_graph`] does the same for jobs that wait for others (the training
-//! runs, rollouts and predictions of `evr reproduce`).
+//! static split would leave a thread idle (the generator's episode groups); [`run_graph`] does
+//! the same for jobs that wait for others (the training runs, rollouts and predictions of
+//! `evr reproduce`).
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex};
 

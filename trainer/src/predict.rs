@@ -99,38 +99,6 @@ pub fn stem(split: Split, paths: Paths, replicated: bool) -> String {
     )
 }
 
-/// Runs several predictions, `workers` at a time, splitting `threads` cores between them (each
-/// job's own `threads` is replaced). On a CPU, small models lose much of a step to OpenMP's
-/// synchronisation when one job's ops are spread over the cores: two `ci` views with one core
-/// each finished in 35.5 s where one after the other on both cores took 2 × 27.2 s. The tables
-/// are the same bytes either way (libtorch's CPU kernels here do not depend on the thread
-/// count; `tests/perception.rs` checks it). Reports come back in job order; the
-/// first error stops the rest.
-pub fn predict_many(
-    jobs: &[PredictOptions],
-    workers: usize,
-    threads: usize,
-) -> Result<Vec<PredictReport>> {
-    let workers = workers.clamp(1, jobs.len().max(1));
-    let each = (threads / workers).max(1);
-    let one = |job: &PredictOptions| {
-        predict(&PredictOptions {
-            threads: each,
-            ..job.clone()
-        })
-    };
-    if workers == 1 {
-        return jobs.iter().map(one).collect();
-    }
-    // Each worker's libtorch ops on its own `each` threads.
-    let setup = || {
-        crate::device::ops_threads_here(each as i32);
-    };
-    evr_core::queue::run_in_order(jobs, workers, setup, one)
-        .into_iter()
-        .collect()
-}
-
 /// Predicts every episode of the view and writes the table.
 pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     let started = Instant::now();
