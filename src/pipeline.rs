@@ -334,22 +334,17 @@ impl Run<'_> {
             self.threads()
         );
         // Every job sets its own thread's libtorch thread count from its options' `threads`.
-        let results = run_graph(
-            &nodes,
-            self.lanes,
-            || {},
-            |job| {
-                let label = self.label(job);
-                tracing::info!("[4/{STEPS}] {label}");
-                let started = Instant::now();
-                let how = self.job(job).with_context(|| format!("step 4, {label}"))?;
-                tracing::info!(
-                    "[4/{STEPS}] {label}: {how} in {:.1} s",
-                    started.elapsed().as_secs_f64()
-                );
-                Ok::<_, anyhow::Error>(how)
-            },
-        );
+        let results = run_graph(&nodes, self.lanes, |job| {
+            let label = self.label(job);
+            tracing::info!("[4/{STEPS}] {label}");
+            let started = Instant::now();
+            let how = self.job(job).with_context(|| format!("step 4, {label}"))?;
+            tracing::info!(
+                "[4/{STEPS}] {label}: {how} in {:.1} s",
+                started.elapsed().as_secs_f64()
+            );
+            Ok::<_, anyhow::Error>(how)
+        });
         let mut ran = 0;
         for r in results {
             match r {

@@ -300,7 +300,7 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
                 after: vec![],
             })
             .collect();
-        run_graph(&nodes, workers, || {}, predict)
+        run_graph(&nodes, workers, predict)
             .into_iter()
             .flatten()
             .collect::<evr_trainer::Result<Vec<PredictReport>>>()
@@ -628,7 +628,7 @@ fn training_runs_side_by_side_end_at_the_bytes_of_runs_one_after_the_other() {
     };
     for (tag, workers) in [("serial", 1), ("parallel", 2)] {
         // Each run sets its own thread's libtorch thread count (`threads: 1`).
-        let done = run_graph(&nodes(tag), workers, || {}, |o| train(o, false));
+        let done = run_graph(&nodes(tag), workers, |o| train(o, false));
         assert!(
             done.iter().all(|r| matches!(r, Some(Ok(_)))),
             "{tag}: {done:?}"

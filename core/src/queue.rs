@@ -81,7 +81,6 @@ impl Board {
 pub fn run_graph<T, R, E>(
     nodes: &[Node<T>],
     workers: usize,
-    setup: impl Fn() + Sync,
     job: impl Fn(&T) -> Result<R, E> + Sync,
 ) -> Vec<Option<Result<R, E>>>
 where
@@ -109,7 +108,6 @@ where
     std::thread::scope(|s| {
         for _ in 0..workers.clamp(1, nodes.len().max(1)) {
             s.spawn(|| {
-                setup();
                 let mut b = lock();
                 loop {
                     if b.failed {
@@ -224,17 +222,12 @@ mod tests {
         ];
         for workers in [1, 2, 3, 8] {
             let log = Mutex::new(Vec::new());
-            let r = run_graph(
-                &nodes,
-                workers,
-                || {},
-                |&x| {
-                    log.lock().unwrap().push(("start", x));
-                    std::thread::sleep(std::time::Duration::from_millis(2));
-                    log.lock().unwrap().push(("end", x));
-                    Ok::<u32, String>(x * 10)
-                },
-            );
+            let r = run_graph(&nodes, workers, |&x| {
+                log.lock().unwrap().push(("start", x));
+                std::thread::sleep(std::time::Duration::from_millis(2));
+                log.lock().unwrap().push(("end", x));
+                Ok::<u32, String>(x * 10)
+            });
             let got: Vec<u32> = r.into_iter().map(|x| x.unwrap().unwrap()).collect();
             assert_eq!(got, vec![0, 10, 20, 30, 40, 50]);
             let log = log.into_inner().unwrap();
@@ -253,33 +246,23 @@ mod tests {
     #[test]
     fn a_failure_starts_nothing_new_and_leaves_the_dependents_unstarted() {
         let nodes = vec![node(0, &[]), node(1, &[0]), node(2, &[1]), node(3, &[])];
-        let r = run_graph(
-            &nodes,
-            1,
-            || {},
-            |&x| {
-                if x == 1 {
-                    Err(format!("node {x}"))
-                } else {
-                    Ok(x)
-                }
-            },
-        );
+        let r = run_graph(&nodes, 1, |&x| {
+            if x == 1 {
+                Err(format!("node {x}"))
+            } else {
+                Ok(x)
+            }
+        });
         assert_eq!(r[0], Some(Ok(0)));
         assert_eq!(r[1], Some(Err("node 1".to_string())));
         // One worker takes the first ready node in list order: 3 would come after 2.
         assert_eq!((r[2].clone(), r[3].clone()), (None, None));
-        assert!(run_graph(&[] as &[Node<u8>], 2, || {}, |&x| Ok::<u8, ()>(x)).is_empty());
+        assert!(run_graph(&[] as &[Node<u8>], 2, |&x| Ok::<u8, ()>(x)).is_empty());
     }
 
     #[test]
     #[should_panic(expected = "waits for a node that is not before it")]
     fn a_node_that_waits_for_a_later_one_is_refused() {
-        let _ = run_graph(
-            &[node(0, &[1]), node(1, &[])],
-            2,
-            || {},
-            |&x| Ok::<u32, ()>(x),
-        );
+        let _ = run_graph(&[node(0, &[1]), node(1, &[])], 2, |&x| Ok::<u32, ()>(x));
     }
 }
