@@ -407,20 +407,38 @@ fn plan_only_checks_quotas_without_rendering() {
 }
 
 /// The public `World` and `Episode` functions reproduce the generator's stored rows: shortest
-/// and random actions from the same seeds, poses and collisions, and (for one instance per
-/// split) the whole episode record byte for byte; no stored shortest path that finishes within
-/// T ends with the target hidden.
+/// and random actions from the same seeds, poses and collisions, and (for the first episode of
+/// each split and path kind) the whole episode record byte for byte; no stored shortest path
+/// that finishes within T ends with the target hidden. The generator renders an instance's
+/// episodes together, each distinct pose once; a random path's start frame (and any pose it
+/// shares with the shortest path) comes from that sharing, so rendering it alone checks it.
 #[test]
 fn world_and_episode_reproduce_the_stored_rows() {
     use evr_core::actions::Action;
     use evr_core::shards::manifest::{Manifest, TableKind};
     use evr_core::shards::read::read_file;
     use evr_core::shards::schema::{EpisodeRecord, InstanceRecord, PathKind};
-    use evr_generator::episode::{EpisodeSpec, render_episode};
+    use evr_generator::episode::{EpisodeSpec, render_episode, render_episodes};
     use evr_generator::house::build_scene;
     use evr_generator::render::{Renderer, RendererOptions};
     use evr_generator::world::{World, random_path_rng};
     use std::collections::BTreeMap;
+    /// What the generator rendered for stored episode `e` of instance `inst`.
+    fn spec_of<'a>(
+        e: &'a EpisodeRecord,
+        inst: &InstanceRecord,
+        actions: &'a [Action],
+    ) -> EpisodeSpec<'a> {
+        EpisodeSpec {
+            instance_id: &e.instance_id,
+            split: e.split,
+            object_id: inst.object_id,
+            start: inst.spawn,
+            kind: e.path_kind,
+            index: e.path_index,
+            actions,
+        }
+    }
     let dir = reference();
     let m = Manifest::load_dir(dir).unwrap();
     let p = &m.profile;
@@ -440,7 +458,7 @@ fn world_and_episode_reproduce_the_stored_rows() {
     }
     let mut worlds: BTreeMap<String, World> = BTreeMap::new();
     let mut renderer = Renderer::new(&RendererOptions::default()).unwrap();
-    let mut rendered_splits = std::collections::BTreeSet::new();
+    let mut rendered = std::collections::HashSet::new();
     let t = p.nav.steps;
     for e in &episodes {
         let inst = &instances[&e.instance_id];
@@ -472,22 +490,61 @@ fn world_and_episode_reproduce_the_stored_rows() {
         assert_eq!(idx, e.actions, "{}", e.episode_id);
         assert_eq!(traj.poses, e.poses, "{}", e.episode_id);
         assert_eq!(traj.collided, e.collided, "{}", e.episode_id);
-        if rendered_splits.insert(e.split) {
+        if rendered.insert((e.split, e.path_kind)) {
             let gs = renderer.upload(&build_scene(&w.house)).unwrap();
-            let spec = EpisodeSpec {
-                instance_id: &e.instance_id,
-                split: e.split,
-                object_id: inst.object_id,
-                start: inst.spawn,
-                kind: e.path_kind,
-                index: e.path_index,
-                actions: &actions,
-            };
+            let spec = spec_of(e, inst, &actions);
             let rec = render_episode(w, &mut renderer, &gs, &p.shards, &spec).unwrap();
             assert!(rec == *e, "{}: re-rendered record differs", e.episode_id);
         }
     }
-    assert_eq!(rendered_splits.len(), 3);
+    // One test instance's paths rendered together: the stored records, with the start frame
+    // (and any revisited pose) drawn once.
+    let first_test = episodes
+        .iter()
+        .find(|e| e.path_kind == PathKind::Random)
+        .map(|e| e.instance_id.clone())
+        .expect("a random path");
+    let inst = &instances[&first_test];
+    let own: Vec<&EpisodeRecord> = episodes
+        .iter()
+        .filter(|e| e.instance_id == first_test)
+        .collect();
+    let w = &worlds[&inst.house_id];
+    let acts: Vec<Vec<Action>> = own
+        .iter()
+        .map(|e| {
+            e.actions
+                .iter()
+                .map(|&a| Action::from_index(a).unwrap())
+                .collect()
+        })
+        .collect();
+    let specs: Vec<EpisodeSpec> = own
+        .iter()
+        .zip(&acts)
+        .map(|(e, a)| spec_of(e, inst, a))
+        .collect();
+    let gs = renderer.upload(&build_scene(&w.house)).unwrap();
+    let together = render_episodes(w, &mut renderer, &gs, &p.shards, &specs).unwrap();
+    for (r, e) in together.records.iter().zip(&own) {
+        assert!(
+            r == *e,
+            "{}: rendered with its siblings, differs",
+            e.episode_id
+        );
+    }
+    let frames: usize = own.iter().map(|e| e.frames.len()).sum();
+    assert!(
+        together.frames_drawn < frames,
+        "{} frames drawn for {frames} stored: the start frame is shared",
+        together.frames_drawn
+    );
+    let splits: std::collections::BTreeSet<_> = rendered.iter().map(|&(s, _)| s).collect();
+    assert_eq!(splits.len(), 3);
+    assert!(
+        rendered.iter().any(|&(_, k)| k == PathKind::Random),
+        "the fixture stores random paths"
+    );
 }
 
 /// `evr render --instance` finds a dataset instance and renders its shortest-path episode.

@@ -104,6 +104,29 @@ pub struct SceneObject {
     pub bounds: (Vec3, Vec3),
 }
 
+/// A cell of the scene's visibility partition: a floor rectangle closed on every side by
+/// opaque walls from the floor to the ceiling, except at its portals. Every triangle of a
+/// scene with cells lies inside some cell's rectangle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    /// Floor rectangle `[x0, z0, x1, z1]` (metres).
+    pub rect: [f32; 4],
+    /// Openings in its walls.
+    pub portals: Vec<Portal>,
+}
+
+/// An opening in a cell's wall, from the floor up: the segment `a`–`b` on the wall line,
+/// leading into cell `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Portal {
+    /// The cell on the other side.
+    pub to: usize,
+    /// One end of the opening on the floor plane `(x, z)`.
+    pub a: [f32; 2],
+    /// The other end.
+    pub b: [f32; 2],
+}
+
 /// A house's triangles, ready to upload.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Scene {
@@ -115,6 +138,9 @@ pub struct Scene {
     pub materials: Vec<Material>,
     /// Objects in index order.
     pub objects: Vec<SceneObject>,
+    /// The rooms and doorways, when the scene is a house: the renderer then leaves out the
+    /// triangles that no line of sight through the doorways can reach. Empty: no such culling.
+    pub cells: Vec<Cell>,
 }
 
 impl Scene {

@@ -173,7 +173,7 @@ pub fn generate_bench(
 fn sample(full: &Profile, s: Split, houses: usize, r: &dataset::GenerateReport) -> SplitSample {
     let full_houses = full.split(s).houses;
     let full_frames = split_frames(full, s);
-    let frames = r.frames_rendered;
+    let frames = r.frames_written;
     let projected_s = r.spawn_seconds / houses.max(1) as f64 * full_houses as f64
         + r.episode_seconds / frames.max(1) as f64 * full_frames;
     SplitSample {
@@ -246,7 +246,7 @@ mod tests {
     fn each_split_is_projected_from_its_own_costs() {
         let p = paper();
         let r = dataset::GenerateReport {
-            frames_rendered: 1_100,
+            frames_written: 1_100,
             spawn_seconds: 20.0,
             episode_seconds: 11.0,
             ..Default::default()

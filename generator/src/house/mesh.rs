@@ -1,7 +1,7 @@
 //! A house's triangle meshes for the renderer, built from its spec alone.
 use super::{HouseSpec, WALL_THICKNESS};
 use crate::geom::Rect;
-use crate::scene::{ID_CEILING, ID_FLOOR, ID_WALL, Scene};
+use crate::scene::{Cell, ID_CEILING, ID_FLOOR, ID_WALL, Portal, Scene};
 use glam::{Mat3, Vec3};
 
 /// Box faces in [`Scene::add_box`] order.
@@ -139,6 +139,7 @@ pub fn build_scene(house: &HouseSpec) -> Scene {
         s.add_box(c, h, 0.0, Vec3::ZERO, ID_CEILING, m, &[FACE_TOP]);
     }
     s.end_object();
+    s.cells = cells(house);
     s.begin_object(ID_WALL, None);
     for p in wall_pieces(house) {
         let m = s.add_material(house.rooms[p.room].wall);
@@ -149,6 +150,36 @@ pub fn build_scene(house: &HouseSpec) -> Scene {
     }
     s.end_object();
     s
+}
+
+/// The rooms as cells and their doorways as portals: each room's rectangle on the wall centre
+/// lines holds its floor, ceiling, furniture and its half of every wall, and its walls (full
+/// height but for the doorways) close it.
+fn cells(house: &HouseSpec) -> Vec<Cell> {
+    house
+        .rooms
+        .iter()
+        .map(|r| Cell {
+            rect: [r.rect.x0, r.rect.z0, r.rect.x1, r.rect.z1],
+            portals: house
+                .doors
+                .iter()
+                .filter_map(|d| {
+                    let k = d.rooms.iter().position(|&x| x == r.index)?;
+                    let (a, b) = if d.vertical {
+                        ([d.at, d.from], [d.at, d.to])
+                    } else {
+                        ([d.from, d.at], [d.to, d.at])
+                    };
+                    Some(Portal {
+                        to: d.rooms[1 - k],
+                        a,
+                        b,
+                    })
+                })
+                .collect(),
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -14,6 +14,7 @@
 //! lives on the canvas (image + `border` on every side), boxes are in image pixel coordinates.
 pub mod bench;
 mod pipelines;
+mod portal;
 mod readback;
 pub mod sheet;
 #[cfg(test)]
@@ -134,6 +135,10 @@ pub struct GpuScene {
     positions: Vec<Vec3>,
     cpu_indices: Vec<u32>,
     cpu_sorted: Vec<u32>,
+    /// The floor-plane box of each triangle of `cpu_sorted`, and the rooms and doorways they
+    /// lie in (empty: no sight-line culling; see `portal.rs`).
+    sorted_boxes: Vec<[f32; 4]>,
+    cells: Vec<crate::scene::Cell>,
 }
 
 impl GpuScene {
@@ -318,6 +323,9 @@ pub struct Renderer {
     /// Whether full frames draw only the triangles that can reach the image (the default; the
     /// same pixels, switched off by the test that shows it).
     full_culling: bool,
+    /// Whether the culling also leaves out what walls hide from the eye (scenes with rooms;
+    /// see `portal.rs`).
+    sight_culling: bool,
     culled_cpu: Vec<u32>,
     /// Per-vertex outcodes, scratch of the culling.
     codes: Vec<u8>,
@@ -477,6 +485,7 @@ impl Renderer {
             errors,
             culled: None,
             full_culling: true,
+            sight_culling: true,
             culled_cpu: Vec::new(),
             frames: Vec::new(),
             codes: Vec::new(),
@@ -511,6 +520,22 @@ impl Renderer {
     /// reference the culled frames are tested against.
     pub fn set_full_culling(&mut self, on: bool) {
         self.full_culling = on;
+    }
+
+    /// Whether culling (full frames and the mask path's windows) also leaves out the triangles
+    /// that walls hide from the eye, in scenes with rooms (on by default: the same pixels).
+    pub fn set_sight_culling(&mut self, on: bool) {
+        self.sight_culling = on;
+    }
+
+    /// What a line of sight can reach from `pose` in `gs`, when sight-line culling is on and the
+    /// scene has rooms (None: nothing is left out for walls).
+    fn sight(&self, gs: &GpuScene, cam: &CameraConfig, pose: &Pose) -> Option<portal::Sight> {
+        if !self.sight_culling {
+            return None;
+        }
+        let eye = cam.eye(pose);
+        portal::Sight::from(&gs.cells, [eye.x, eye.z])
     }
 
     /// The adapter's name alone.
@@ -641,6 +666,12 @@ impl Renderer {
             }],
         });
         self.check_errors("scene upload")?;
+        let positions: Vec<Vec3> = scene.vertices.iter().map(|v| Vec3::from(v.pos)).collect();
+        let sorted_boxes = if scene.cells.is_empty() {
+            Vec::new()
+        } else {
+            window::floor_boxes(&positions, &sorted)
+        };
         Ok(GpuScene {
             renderer: self.uid,
             vertices,
@@ -655,9 +686,11 @@ impl Renderer {
                 .map(|o| (o.id, (o.first_index, o.index_count)))
                 .collect(),
             triangles: scene.triangles(),
-            positions: scene.vertices.iter().map(|v| Vec3::from(v.pos)).collect(),
+            positions,
             cpu_indices: scene.indices.clone(),
             cpu_sorted: sorted,
+            sorted_boxes,
+            cells: scene.cells.clone(),
         })
     }
 
@@ -1138,12 +1171,15 @@ impl Renderer {
             .iter()
             .map(|pose| {
                 window::outcodes(cam, pose, image, &gs.positions, &mut self.codes);
+                let sight = self.sight(gs, cam, pose);
                 gs.surface_ranges
                     .iter()
                     .map(|&(first, count)| {
                         let start = culled.len();
-                        let tris = &gs.cpu_sorted[first as usize..(first + count) as usize];
-                        window::keep_into(tris, &self.codes, &mut culled);
+                        let (a, b) = (first as usize, (first + count) as usize);
+                        let tris = &gs.cpu_sorted[a..b];
+                        let seen = sight.as_ref().map(|s| (&gs.sorted_boxes[a / 3..b / 3], s));
+                        window::keep_into(tris, &self.codes, seen, &mut culled);
                         (start as u32, (culled.len() - start) as u32)
                     })
                     .collect()
@@ -1291,12 +1327,14 @@ impl Renderer {
             };
             let tris = (windowed && !vis.is_empty()).then(|| {
                 let first = culled.len();
+                let sight = self.sight(gs, cam, pose);
                 window::cull_into(
                     cam,
                     pose,
                     vis,
                     &gs.positions,
                     &gs.cpu_sorted,
+                    sight.as_ref().map(|s| (gs.sorted_boxes.as_slice(), s)),
                     &mut self.codes,
                     &mut culled,
                 );

@@ -1,5 +1,5 @@
 //! Tests on real renders (lavapipe / llvmpipe): geometry against the analytic camera model,
-//! mask invariants, backend agreement, determinism.
+//! mask invariants, determinism (Vulkan against GL: tests/gl_backend.rs).
 use super::*;
 use crate::scene::{ID_NONE, Material, Surface};
 use glam::{Mat3, Vec3, Vec4};
@@ -416,78 +416,6 @@ fn background_agrees_between_ids_and_depth_and_rgb_is_deterministic() {
 }
 
 #[test]
-fn vulkan_and_gl_give_the_same_masks() {
-    let (Some(mut vk), Some(mut gl)) = (renderer(Backend::Vulkan), renderer(Backend::Gl)) else {
-        return;
-    };
-    assert_eq!(vk.backend(), Backend::Vulkan);
-    assert_eq!(gl.backend(), Backend::Gl);
-    let cam = CameraConfig {
-        width: 400,
-        height: 320,
-        border: 40,
-        ..CameraConfig::default()
-    };
-    let pose = Pose::new(0.0, 0.0, 3.0);
-    let boxes = cluttered();
-    let scene = scene_of(&boxes);
-    let (gv, gg) = (
-        vk.upload(&scene).expect("upload"),
-        gl.upload(&scene).expect("upload"),
-    );
-    let mut ties = 0;
-    for k in 0..boxes.len() {
-        let id = crate::scene::object_id(k);
-        let a = vk.render(&gv, &cam, &pose, Some(id)).expect("vulkan");
-        let b = gl.render(&gg, &cam, &pose, Some(id)).expect("gl");
-        // GL maps depth through [-1, 1], so two surfaces meeting exactly (a box standing on the
-        // floor) can resolve their contact-line pixels differently by one ulp. Any other
-        // difference is a bug: ids may differ only where both depths agree to 1e-4.
-        let diff: Vec<usize> = (0..a.ids.len()).filter(|&i| a.ids[i] != b.ids[i]).collect();
-        for &i in &diff {
-            let (da, db) = (a.depth[i], b.depth[i]);
-            assert!(
-                (da - db).abs() <= 1e-4 * da.max(db),
-                "pixel {i}: ids {} vs {}, depth {da} vs {db}",
-                a.ids[i],
-                b.ids[i]
-            );
-        }
-        assert!(diff.len() <= 4, "{} differing id pixels", diff.len());
-        ties = ties.max(diff.len());
-        let (ta, tb) = (
-            a.target.as_ref().expect("masks"),
-            b.target.as_ref().expect("masks"),
-        );
-        let vis_diff = ta.visible.missing(&tb.visible).unwrap_or(u64::MAX)
-            + tb.visible.missing(&ta.visible).unwrap_or(u64::MAX);
-        assert!(
-            vis_diff as usize <= diff.len(),
-            "visible masks of {id} differ off ties"
-        );
-        // The amodal pass has no depth test: identical but for the union with those ties.
-        let am_diff = ta.amodal.missing(&tb.amodal).unwrap_or(u64::MAX)
-            + tb.amodal.missing(&ta.amodal).unwrap_or(u64::MAX);
-        assert!(
-            am_diff <= vis_diff,
-            "amodal masks of {id} differ by {am_diff} px"
-        );
-        assert_eq!(ta.amodal_box, tb.amodal_box);
-        let max_dd = a
-            .depth
-            .iter()
-            .zip(&b.depth)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f32::max);
-        assert!(
-            max_dd < 1e-3 || !diff.is_empty(),
-            "depth differs by {max_dd}"
-        );
-    }
-    eprintln!("vulkan vs gl: at most {ties} contact-tie pixels differ per frame");
-}
-
-#[test]
 fn sheet_pngs_and_bench_smoke() {
     let Some(mut r) = renderer(Backend::Vulkan) else {
         return;
@@ -638,7 +566,7 @@ fn culled_full_frames_equal_the_frames_of_every_triangle() {
                     &gs.positions,
                     &mut codes,
                 );
-                window::keep_into(&gs.cpu_sorted, &codes, &mut kept);
+                window::keep_into(&gs.cpu_sorted, &codes, None, &mut kept);
                 fewest = fewest.min(kept.len() as f64 / total);
             }
             for n in [1, 8] {
@@ -674,5 +602,110 @@ fn culled_full_frames_equal_the_frames_of_every_triangle() {
         fewest < 0.5,
         "every view kept {:.0} % of the triangles or more",
         fewest * 100.0
+    );
+}
+
+/// Frames and masks with sight-line culling (walls hide the rooms no doorway opens onto and the
+/// parts of rooms outside the doorways' wedges) equal those without it, byte for byte, in
+/// generated houses at both profiles' cameras: from every doorway (in it and either side of it,
+/// looking four ways) and from free poses across each house. And it does leave triangles out.
+#[test]
+fn sight_culled_frames_equal_the_frames_without_it() {
+    let Some(mut r) = renderer(Backend::Vulkan) else {
+        return;
+    };
+    let manifests = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests");
+    let lists = evr_core::profile::HouseLists::load(&manifests).expect("house lists");
+    let (mut with, mut without, mut poses_seen) = (0usize, 0usize, 0usize);
+    for (name, houses) in [("ci", 3), ("paper", 1)] {
+        let p = evr_core::profile::Profile::resolve(name, &manifests).expect("profile");
+        let cam = p.camera;
+        for id in lists
+            .for_profile(&p, evr_core::profile::Split::Test)
+            .expect("ids")
+            .iter()
+            .take(houses)
+        {
+            let w = crate::world::World::generate(&p, id).expect("house");
+            let mut rng = evr_core::rng::Rng::derived(11, "test/sight", w.house.index);
+            let target = crate::bench::random_target(&w.house, &mut rng).expect("target");
+            let mut poses = Vec::new();
+            for (k, d) in w.house.doors.iter().enumerate() {
+                let mid = (d.from + d.to) / 2.0;
+                for off in [0.0, -0.3, 0.3] {
+                    let (x, z) = if d.vertical {
+                        (d.at + off, mid)
+                    } else {
+                        (mid, d.at + off)
+                    };
+                    if w.grid.is_free(x, z) {
+                        for q in 0..4 {
+                            poses.push(Pose::new(x, z, 10.0 + 37.0 * k as f32 + 90.0 * q as f32));
+                        }
+                    }
+                }
+            }
+            let b = w.house.bounds;
+            let mut free = 0;
+            for _ in 0..400 {
+                let (x, z) = (rng.range(b.x0, b.x1), rng.range(b.z0, b.z1));
+                if w.grid.is_free(x, z) {
+                    poses.push(Pose::new(x, z, rng.range(0.0, 360.0)));
+                    free += 1;
+                    if free == 24 {
+                        break;
+                    }
+                }
+            }
+            let gs = r
+                .upload(&crate::house::build_scene(&w.house))
+                .expect("upload");
+            assert!(!gs.cells.is_empty(), "{id}: a house has rooms");
+            r.set_sight_culling(false);
+            let plain = r
+                .render_batch(&gs, &cam, &poses, Some(target.id()))
+                .expect("render");
+            let plain_masks = r
+                .target_masks_batch(&gs, &cam, &poses, target.id())
+                .expect("masks");
+            r.set_sight_culling(true);
+            let culled = r
+                .render_batch(&gs, &cam, &poses, Some(target.id()))
+                .expect("render");
+            let culled_masks = r
+                .target_masks_batch(&gs, &cam, &poses, target.id())
+                .expect("masks");
+            for (k, q) in poses.iter().enumerate() {
+                assert!(
+                    plain[k] == culled[k],
+                    "{name} {id} pose {k} ({q:?}): the sight-culled frame differs"
+                );
+                assert!(
+                    plain_masks[k] == culled_masks[k],
+                    "{name} {id} pose {k} ({q:?}): the sight-culled masks differ"
+                );
+                let full = window::Window::full(cam.width, cam.height);
+                let mut codes = Vec::new();
+                let (mut a, mut c) = (Vec::new(), Vec::new());
+                window::outcodes(&cam, q, full, &gs.positions, &mut codes);
+                window::keep_into(&gs.cpu_sorted, &codes, None, &mut a);
+                let sight = r.sight(&gs, &cam, q).expect("the eye is in a room");
+                let seen = Some((gs.sorted_boxes.as_slice(), &sight));
+                window::keep_into(&gs.cpu_sorted, &codes, seen, &mut c);
+                without += a.len() / 3;
+                with += c.len() / 3;
+            }
+            poses_seen += poses.len();
+        }
+    }
+    eprintln!(
+        "sight culling: {poses_seen} poses, {with} of {without} frustum-kept triangles drawn \
+         ({:.0} %)",
+        100.0 * with as f64 / without.max(1) as f64
+    );
+    assert!(poses_seen > 100, "only {poses_seen} poses");
+    assert!(
+        (with as f64) < 0.8 * without as f64,
+        "sight culling kept {with} of {without} triangles"
     );
 }

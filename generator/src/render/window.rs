@@ -11,6 +11,7 @@
 //! when all three corners lie beyond the same side plane of the window's pyramid (or before the
 //! near plane), so it would have drawn no pixel inside the window; the kept ones are drawn in
 //! their original order, so depth ties inside the window resolve as before.
+use super::portal::Sight;
 use evr_core::camera::{CameraConfig, NEAR_M};
 use evr_core::pose::Pose;
 use glam::Vec3;
@@ -122,18 +123,22 @@ pub(super) fn target_windows(
 }
 
 /// Appends to `out`, in their order, the triangles of `tris` (index triples into `positions`)
-/// that can draw a pixel inside the image window `win`. `codes` is scratch space.
+/// that can draw a pixel inside the image window `win` and, with `seen` (the triangles'
+/// floor-plane boxes and the pose's sight lines), that a line of sight reaches. `codes` is
+/// scratch space.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn cull_into(
     cam: &CameraConfig,
     pose: &Pose,
     win: Window,
     positions: &[Vec3],
     tris: &[u32],
+    seen: Option<(&[[f32; 4]], &Sight)>,
     codes: &mut Vec<u8>,
     out: &mut Vec<u32>,
 ) {
     outcodes(cam, pose, win, positions, codes);
-    keep_into(tris, codes, out);
+    keep_into(tris, codes, seen, out);
 }
 
 /// Sets `codes` to each position's outcode against the pyramid of the image window `win` (one
@@ -170,12 +175,41 @@ pub(super) fn outcodes(
 }
 
 /// Appends to `out`, in their order, the triangles of `tris` whose corners' `codes` share no
-/// plane: the others lie wholly beyond one plane and draw no pixel inside the window.
-pub(super) fn keep_into(tris: &[u32], codes: &[u8], out: &mut Vec<u32>) {
-    for t in tris.chunks_exact(3) {
+/// plane (the others lie wholly beyond one plane and draw no pixel inside the window) and, with
+/// `seen`, whose floor-plane box (`seen.0[k]` for the k-th triangle of `tris`) a line of sight
+/// reaches (the others are behind walls).
+pub(super) fn keep_into(
+    tris: &[u32],
+    codes: &[u8],
+    seen: Option<(&[[f32; 4]], &Sight)>,
+    out: &mut Vec<u32>,
+) {
+    for (k, t) in tris.chunks_exact(3).enumerate() {
         let c = |i: u32| codes.get(i as usize).copied().unwrap_or(0);
-        if c(t[0]) & c(t[1]) & c(t[2]) == 0 {
+        if c(t[0]) & c(t[1]) & c(t[2]) == 0
+            && seen.is_none_or(|(boxes, sight)| boxes.get(k).is_none_or(|&b| sight.may_see(b)))
+        {
             out.extend_from_slice(t);
         }
     }
+}
+
+/// The floor-plane box `[x0, z0, x1, z1]` of each triangle of `tris`.
+pub(super) fn floor_boxes(positions: &[Vec3], tris: &[u32]) -> Vec<[f32; 4]> {
+    tris.chunks_exact(3)
+        .map(|t| {
+            let mut b = [
+                f32::INFINITY,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                f32::NEG_INFINITY,
+            ];
+            for &i in t {
+                if let Some(p) = positions.get(i as usize) {
+                    b = [b[0].min(p.x), b[1].min(p.z), b[2].max(p.x), b[3].max(p.z)];
+                }
+            }
+            b
+        })
+        .collect()
 }
