@@ -72,6 +72,15 @@ fn main() {
         .manifests
         .clone()
         .unwrap_or_else(evr_core::profile::default_manifests_dir);
+    let renders = match &cli.command {
+        Command::Generate(a) => Some(a.render_workers()),
+        Command::Reproduce(a) => Some(a.render_workers()),
+        Command::Bench(a) => a.render_workers(),
+        _ => None,
+    };
+    if let Some((profile, workers)) = renders {
+        set_raster_threads(profile, workers, &manifests);
+    }
     let result: Result<()> = match cli.command {
         Command::Profiles(a) => commands::profiles::run(a, &manifests),
         Command::House(a) => commands::house::run(a, &manifests),
@@ -123,6 +132,26 @@ fn ensure_runtime_dir() {
             // SAFETY: called first thing in main, before any thread is spawned.
             unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
         }
+    }
+}
+
+/// Starts lavapipe without rasteriser threads of its own when every core runs a render worker
+/// on small frames (`evr_generator::render::lavapipe`); an `LP_NUM_THREADS` already set wins.
+fn set_raster_threads(profile: &str, workers: usize, manifests: &std::path::Path) {
+    use evr_generator::render::lavapipe::{LP_NUM_THREADS, raster_threads};
+    if std::env::var_os(LP_NUM_THREADS).is_some() {
+        return;
+    }
+    // A profile that does not resolve is the command's error to report.
+    let Ok(p) = evr_core::profile::Profile::resolve(profile, manifests) else {
+        return;
+    };
+    let cores = evr_generator::dataset::all_cores();
+    if let Some(n) = raster_threads(&p.camera, workers, cores) {
+        tracing::debug!("{LP_NUM_THREADS}={n}: {workers} render workers on {cores} cores");
+        // SAFETY: before the command runs, so before any thread is spawned (nothing else reads
+        // the environment concurrently).
+        unsafe { std::env::set_var(LP_NUM_THREADS, n.to_string()) };
     }
 }
 

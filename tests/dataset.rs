@@ -1,7 +1,7 @@
 //! End-to-end dataset tests on the fixture profile: determinism, resume after SIGKILL,
 //! --shard + merge, verify catching corruption, and Python (pyarrow + pycocotools) reading it.
 mod common;
-use common::{evr, fixture_args, last_json, ok, run, tmp};
+use common::{evr, fixture_args, last_json, ok, run, s, tmp};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::sync::OnceLock;
@@ -50,19 +50,26 @@ fn copy_dir(from: &Path, to: &Path) {
 fn two_runs_give_identical_bytes_and_verify() {
     let r = reference();
     let d = tmp("second");
-    ok(&[
-        "generate",
-        "--profile",
-        "fixture",
-        "--out",
-        d.to_str().unwrap(),
-        "--workers",
-        "1",
-    ]);
+    // One worker with two lavapipe rasteriser threads, against the reference's two workers
+    // (on a 2-core box without rasteriser threads: `render::lavapipe`).
+    let o = evr()
+        .args([
+            "generate",
+            "--profile",
+            "fixture",
+            "--out",
+            s(&d),
+            "--workers",
+            "1",
+        ])
+        .env("LP_NUM_THREADS", "2")
+        .output()
+        .expect("run evr");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(
         contents(r),
         contents(&d),
-        "same profile and seed → same bytes (any worker count)"
+        "same profile and seed → same bytes (any worker and rasteriser thread count)"
     );
     let out = ok(&["verify", r.to_str().unwrap()]);
     assert!(out.contains("24 instances"), "{out}");

@@ -32,6 +32,13 @@ pub struct Args {
     pub render: RenderArgs,
 }
 
+impl Args {
+    /// The profile and the number of render workers this run starts.
+    pub fn render_workers(&self) -> (&str, usize) {
+        (&self.profile, self.workers.unwrap_or_else(all_cores))
+    }
+}
+
 /// Runs the generation and returns its report.
 pub fn generate(a: &Args, manifests: &Path) -> Result<GenerateReport> {
     let profile = Profile::resolve(&a.profile, manifests)?;

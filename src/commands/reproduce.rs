@@ -35,6 +35,14 @@ pub struct Args {
     render: RenderArgs,
 }
 
+impl Args {
+    /// The profile and the number of render workers its generation starts.
+    pub fn render_workers(&self) -> (&str, usize) {
+        let cores = evr_generator::dataset::all_cores();
+        (&self.profile, self.workers.unwrap_or(cores))
+    }
+}
+
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let threads = a.workers.unwrap_or_else(|| {

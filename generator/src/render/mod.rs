@@ -13,6 +13,7 @@
 //! hit; depth is metres along the view axis and **0.0 where nothing was hit**; the amodal mask
 //! lives on the canvas (image + `border` on every side), boxes are in image pixel coordinates.
 pub mod bench;
+pub mod lavapipe;
 mod pipelines;
 mod portal;
 mod readback;

@@ -50,6 +50,17 @@ enum What {
     Render(render::Args),
 }
 
+impl Args {
+    /// The profile and render workers of the benchmarks that render on several workers.
+    pub fn render_workers(&self) -> Option<(&str, usize)> {
+        match &self.what {
+            What::Generate(a) => Some(a.render_workers()),
+            What::Render(a) => Some(a.render_workers()),
+            _ => None,
+        }
+    }
+}
+
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     match a.what {

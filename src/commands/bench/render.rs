@@ -25,6 +25,13 @@ pub struct Args {
     render: RenderArgs,
 }
 
+impl Args {
+    /// The profile and the number of render workers the benchmark starts.
+    pub fn render_workers(&self) -> (&str, usize) {
+        (&self.profile, self.threads)
+    }
+}
+
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let profile = Profile::resolve(&a.profile, manifests)?;
