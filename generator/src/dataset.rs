@@ -15,7 +15,7 @@ use crate::episode::{EpisodeSpec, Episodes, render_episodes};
 use crate::error::{Error, Result};
 use crate::house::build_scene;
 use crate::render::{GpuScene, Renderer, RendererOptions, TargetMasks};
-use crate::spawn::{self, HouseSpawns, Rejections, Spawn};
+use crate::spawn::{self, HouseSpawns, Planning, Rejections, Spawn};
 use crate::world::{World, random_path_rng};
 use evr_core::bbox::PixelBox;
 use evr_core::categories::Category;
@@ -205,11 +205,93 @@ fn house_plan(
     let world = World::generate(p, id)?;
     let hs = renders.with(|r| {
         let gs = r.upload(&build_scene(&world.house))?;
-        spawn::sample_house(p, split, &world, r, &gs)
+        spawn::sample_house(
+            p,
+            split,
+            &world,
+            r,
+            &gs,
+            Planning::OnDemand,
+            Default::default(),
+        )
     })?;
-    let json = serde_json::to_string(&hs).map_err(|e| Error::invalid("plan", e.to_string()))?;
-    write_atomic(&path, json.as_bytes())?;
+    save_plan(&path, &hs)?;
     Ok(hs)
+}
+
+fn save_plan(path: &Path, hs: &HouseSpawns) -> Result<()> {
+    let json = serde_json::to_string(hs).map_err(|e| Error::invalid("plan", e.to_string()))?;
+    Ok(write_atomic(path, json.as_bytes())?)
+}
+
+/// The split's allocation (instances per house and category), or the category that falls short.
+fn allocation(
+    split: Split,
+    plans: &[HouseSpawns],
+    p: &Profile,
+) -> Result<Vec<BTreeMap<Category, usize>>> {
+    let counts: Vec<BTreeMap<Category, usize>> = plans.iter().map(HouseSpawns::counts).collect();
+    spawn::allocate(&counts, &p.split(split).quota).map_err(|(c, avail, q)| {
+        Error::from(evr_core::Error::Profile {
+            profile: p.name.clone(),
+            field: format!("splits.{}.quota.{c}", split.name()),
+            message: format!(
+                "only {avail} valid spawns found in the split's houses for a quota of {q}"
+            ),
+        })
+    })
+}
+
+/// [`spawn::settle`] for every split at once (`plans[k]` is split `splits[k]`'s): each split
+/// allocated on its own, the picks' houses of all splits planned in one parallel pass, each on a
+/// renderer of the pool, its plan file rewritten. Returns the rounds that planned something.
+fn settle_splits(
+    p: &Profile,
+    splits: &[Split],
+    plans: &mut [Vec<HouseSpawns>],
+    opts: &GenerateOptions,
+    renders: &RendererPool,
+    pool: &rayon::ThreadPool,
+) -> Result<usize> {
+    use rayon::prelude::*;
+    // One flat list, each house tagged with its split, so that one pass covers every split.
+    let sizes: Vec<usize> = plans.iter().map(Vec::len).collect();
+    let mut flat: Vec<HouseSpawns> = plans.iter_mut().flat_map(std::mem::take).collect();
+    let split_of: Vec<Split> = splits
+        .iter()
+        .zip(&sizes)
+        .flat_map(|(&s, &n)| std::iter::repeat_n(s, n))
+        .collect();
+    let rounds = spawn::settle(
+        &mut flat,
+        |all| {
+            let mut take = Vec::with_capacity(all.len());
+            let mut at = 0;
+            for (&split, &n) in splits.iter().zip(&sizes) {
+                take.extend(allocation(split, &all[at..at + n], p)?);
+                at += n;
+            }
+            Ok(take)
+        },
+        |work| {
+            pool.install(|| {
+                work.into_par_iter().try_for_each(|(i, hs, t)| {
+                    let split = split_of[i];
+                    let world = World::generate(p, &hs.house_id)?;
+                    renders.with(|r| {
+                        let gs = r.upload(&build_scene(&world.house))?;
+                        spawn::confirm_taken(p, split, &world, r, &gs, hs, t)
+                    })?;
+                    save_plan(&plan_path(&opts.out, split, &hs.house_id), hs)
+                })
+            })
+        },
+    )?;
+    let mut rest = flat.into_iter();
+    for (v, &n) in plans.iter_mut().zip(&sizes) {
+        v.extend(rest.by_ref().take(n));
+    }
+    Ok(rounds)
 }
 
 /// An instance chosen by the allocation.
@@ -222,21 +304,11 @@ pub struct Chosen {
 }
 
 /// The instances of a split, per house in list order.
+/// The instances of a split, per house in list order; every pick must be confirmed
+/// ([`settle_splits`]).
 pub fn choose(split: Split, plans: &[HouseSpawns], p: &Profile) -> Result<Vec<Vec<Chosen>>> {
-    let counts: Vec<BTreeMap<Category, usize>> = plans
-        .iter()
-        .map(|h| h.candidates.iter().map(|(c, v)| (*c, v.len())).collect())
-        .collect();
-    let take = spawn::allocate(&counts, &p.split(split).quota).map_err(|(c, avail, q)| {
-        Error::from(evr_core::Error::Profile {
-            profile: p.name.clone(),
-            field: format!("splits.{}.quota.{c}", split.name()),
-            message: format!(
-                "only {avail} valid spawns found in the split's houses for a quota of {q}"
-            ),
-        })
-    })?;
-    Ok(plans
+    let take = allocation(split, plans, p)?;
+    plans
         .iter()
         .zip(take)
         .map(|(h, t)| {
@@ -244,15 +316,21 @@ pub fn choose(split: Split, plans: &[HouseSpawns], p: &Profile) -> Result<Vec<Ve
             for (c, cands) in &h.candidates {
                 let n = t.get(c).copied().unwrap_or(0);
                 for (k, s) in cands.iter().take(n).enumerate() {
+                    if !s.confirmed {
+                        return Err(Error::invalid(
+                            "plan",
+                            format!("{}: a {c} pick is not planned", h.house_id),
+                        ));
+                    }
                     v.push(Chosen {
                         instance_id: format!("{}/{}/{}/{k:02}", split.name(), h.house_id, c.name()),
-                        spawn: s.clone(),
+                        spawn: s.spawn.clone(),
                     });
                 }
             }
-            v
+            Ok(v)
         })
-        .collect())
+        .collect()
 }
 
 /// What the first frame I_0 shows of the target: the instance row's visibility, b_0 and areas.
@@ -528,6 +606,15 @@ pub fn generate(
         .map(|&split| Ok((split, lists.for_profile(p, split)?)))
         .collect::<Result<Vec<_>>>()?;
     let house_plans = plan_houses(p, &split_ids, opts, &renders, &pool, progress, &mut report)?;
+    let mut house_plans = house_plans;
+    let t_settle = std::time::Instant::now();
+    let split_list: Vec<Split> = split_ids.iter().map(|(s, _)| *s).collect();
+    let rounds = settle_splits(p, &split_list, &mut house_plans, opts, &renders, &pool)?;
+    tracing::debug!(
+        "picks planned in {rounds} rounds, {:.1} s",
+        t_settle.elapsed().as_secs_f64()
+    );
+    report.spawn_seconds += t_settle.elapsed().as_secs_f64();
     let mut plans = Vec::with_capacity(opts.splits.len());
     for ((split, ids), hp) in split_ids.into_iter().zip(house_plans) {
         let chosen = allocate_split(p, split, &ids, &hp, &mut report)?;
@@ -679,6 +766,12 @@ fn allocate_split(
 ) -> Result<Vec<Vec<Chosen>>> {
     let mut rej = Rejections::default();
     plans.iter().for_each(|h| rej.add(&h.rejections));
+    // Candidates never planned (not picked) are visible draws left unplanned too.
+    rej.unneeded += plans
+        .iter()
+        .flat_map(|h| h.candidates.values().flatten())
+        .filter(|c| !c.confirmed)
+        .count() as u64;
     report.rejections.insert(split.name().into(), rej);
     report.houses.insert(split.name().into(), ids.len());
     let chosen = choose(split, plans, p)?;

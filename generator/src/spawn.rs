@@ -21,7 +21,7 @@ use evr_core::profile::{Profile, Split};
 use evr_core::rng::Rng;
 use evr_core::shards::schema::Difficulty;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 /// Candidate draws per category and house before giving up.
 pub const ATTEMPTS_PER_CATEGORY: usize = 240;
@@ -117,9 +117,92 @@ pub struct HouseSpawns {
     /// House id.
     pub house_id: String,
     /// Candidates per category.
-    pub candidates: BTreeMap<Category, Vec<Spawn>>,
+    pub candidates: BTreeMap<Category, Vec<Candidate>>,
     /// Rejected draws.
     pub rejections: Rejections,
+    /// Every draw planned so far and what its planning found, so that sampling the house again
+    /// reaches the same decisions without planning them again.
+    #[serde(default)]
+    pub planned: Vec<Planned>,
+    /// The target's numbers of every draw rendered so far (kept in memory only), so that
+    /// sampling the house again renders only draws it has not seen.
+    #[serde(skip)]
+    pub measured: HashMap<DrawKey, TargetStats>,
+}
+
+/// What an earlier sampling of a house found: its planned draws and measured views.
+#[derive(Debug, Default)]
+pub struct Known {
+    /// Planned draws and their outcomes.
+    pub planned: Vec<Planned>,
+    /// The target's numbers per draw.
+    pub measured: HashMap<DrawKey, TargetStats>,
+}
+
+/// A candidate of a house: a visible draw whose shortest path is planned (`confirmed`), or one
+/// that waits, assumed to pass, until an allocation takes it (`shortest_path` empty).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// The spawn.
+    pub spawn: Spawn,
+    /// Whether its path is planned and its goal frame checked.
+    pub confirmed: bool,
+}
+
+/// What planning a visible draw found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Outcome {
+    /// A shortest path whose goal frame (when it ends within T) shows the target.
+    Path(Vec<Action>),
+    /// No path to the goal set.
+    Unreachable,
+    /// A path within T whose last frame shows nothing of the target.
+    HiddenAtGoal,
+}
+
+/// A planned draw: its target, pose and outcome.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Planned {
+    /// Target instance id.
+    pub object_id: u32,
+    /// The draw's pose.
+    pub pose: Pose,
+    /// What planning found.
+    pub outcome: Outcome,
+}
+
+/// A draw's key: its target and the exact bits of its pose.
+pub type DrawKey = (u32, [u32; 3]);
+
+fn draw_key(object_id: u32, p: &Pose) -> DrawKey {
+    (
+        object_id,
+        [p.x.to_bits(), p.z.to_bits(), p.yaw_deg.to_bits()],
+    )
+}
+
+impl HouseSpawns {
+    /// The planned outcomes by draw.
+    fn known(&self) -> HashMap<DrawKey, Outcome> {
+        self.planned
+            .iter()
+            .map(|d| (draw_key(d.object_id, &d.pose), d.outcome.clone()))
+            .collect()
+    }
+    /// Candidates per category, as the allocation counts them.
+    pub fn counts(&self) -> BTreeMap<Category, usize> {
+        self.candidates.iter().map(|(c, v)| (*c, v.len())).collect()
+    }
+}
+
+/// Which visible draws [`sample_house`] plans.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Planning {
+    /// Every one a class has room for: every candidate comes back confirmed.
+    Eager,
+    /// Only those already in [`HouseSpawns::planned`]; the others come back unconfirmed, and
+    /// [`confirm_taken`] plans the ones an allocation takes.
+    OnDemand,
 }
 
 /// A drawn pose of a target.
@@ -145,7 +228,7 @@ const EASY: usize = 1;
 /// that already has enough, kept in draw order in case the other class runs short.
 #[derive(Default)]
 struct Pools {
-    accepted: [Vec<Spawn>; 2],
+    accepted: [Vec<Candidate>; 2],
     deferred: [Vec<Seen>; 2],
 }
 
@@ -163,7 +246,7 @@ impl Pools {
         (0..2).all(|k| self.accepted[k].len() >= Self::enough(k, want))
     }
     /// Interleaves hard and easy (hard first), then whatever is left of the longer pool.
-    fn into_candidates(self, want: usize) -> Vec<Spawn> {
+    fn into_candidates(self, want: usize) -> Vec<Candidate> {
         let [hard, easy] = self.accepted;
         let (mut h, mut e) = (hard.into_iter(), easy.into_iter());
         let mut out = Vec::with_capacity(want);
@@ -190,12 +273,44 @@ impl Pools {
 /// be used are planned. A visible draw whose class already has what [`Pools::into_candidates`]
 /// takes is deferred; deferred draws are confirmed, in draw order, only when the attempts run
 /// out with the other class short, and only as many as its shortfall leaves room for.
+///
+/// With [`Planning::OnDemand`] a draw not in `planned` is assumed to pass: it is listed
+/// unconfirmed, and whether it passes is found out only if an allocation takes it
+/// ([`confirm_taken`]), which then samples the house again knowing the outcome.
 pub fn sample_house(
     profile: &Profile,
     split: Split,
     world: &World,
     renderer: &mut Renderer,
     scene: &GpuScene,
+    planning: Planning,
+    known: Known,
+) -> Result<HouseSpawns> {
+    let cam = profile.camera;
+    let mut plan = |w: &World, r: &mut Renderer, gs: &GpuScene, id: u32, pose: Pose| {
+        plan_draw(w, r, gs, &cam, id, pose)
+    };
+    sample_house_with(
+        profile, split, world, renderer, scene, planning, known, &mut plan,
+    )
+}
+
+/// Plans one draw of a house: (world, renderer, scene, target, pose) → outcome. [`plan_draw`]
+/// in a run; tests wrap it to make chosen draws fail.
+pub type PlanFn<'a> =
+    dyn FnMut(&World, &mut Renderer, &GpuScene, u32, Pose) -> Result<Outcome> + 'a;
+
+/// [`sample_house`] planning its draws with `plan`.
+#[allow(clippy::too_many_arguments)]
+pub fn sample_house_with(
+    profile: &Profile,
+    split: Split,
+    world: &World,
+    renderer: &mut Renderer,
+    scene: &GpuScene,
+    planning: Planning,
+    known: Known,
+    plan: &mut PlanFn,
 ) -> Result<HouseSpawns> {
     let cam: &CameraConfig = &profile.camera;
     let sp = &profile.spawn;
@@ -204,8 +319,11 @@ pub fn sample_house(
     let half = cam.hfov_deg / 2.0;
     let mut out = HouseSpawns {
         house_id: house.id.clone(),
+        planned: known.planned,
+        measured: known.measured,
         ..Default::default()
     };
+    let mut known = out.known();
     let class_of = |visibility: f32| match Difficulty::of(visibility, sp.hard_below) {
         Difficulty::Hard => HARD,
         Difficulty::Easy => EASY,
@@ -246,7 +364,20 @@ pub fn sample_house(
                     None => out.rejections.no_free_pose += 1,
                 }
             }
-            let stats = stats_per_target(renderer, scene, cam, &batch)?;
+            let stats = match batch
+                .iter()
+                .map(|d| out.measured.get(&draw_key(d.object_id, &d.pose)).copied())
+                .collect::<Option<Vec<_>>>()
+            {
+                Some(stats) => stats,
+                None => {
+                    let stats = stats_per_target(renderer, scene, cam, &batch)?;
+                    for (d, m) in batch.iter().zip(&stats) {
+                        out.measured.insert(draw_key(d.object_id, &d.pose), *m);
+                    }
+                    stats
+                }
+            };
             for (d, m) in batch.into_iter().zip(stats) {
                 let (Some(visible_box), Some(amodal_box)) = (m.visible_box, m.amodal_box) else {
                     out.rejections.low_visibility += 1;
@@ -266,9 +397,9 @@ pub fn sample_house(
                 let k = class_of(m.visibility);
                 if pools.accepted[k].len() >= Pools::enough(k, want) {
                     pools.deferred[k].push(seen);
-                } else if let Some(s) =
-                    confirm(world, renderer, scene, cam, c, seen, &mut out.rejections)?
-                {
+                } else if let Some(s) = decide(
+                    world, renderer, scene, plan, c, seen, &mut out, &mut known, planning,
+                )? {
                     pools.accepted[k].push(s);
                 }
             }
@@ -284,8 +415,9 @@ pub fn sample_house(
                     break;
                 }
                 left -= 1;
-                if let Some(s) = confirm(world, renderer, scene, cam, c, seen, &mut out.rejections)?
-                {
+                if let Some(s) = decide(
+                    world, renderer, scene, plan, c, seen, &mut out, &mut known, planning,
+                )? {
                     pools.accepted[k].push(s);
                 }
             }
@@ -296,32 +428,70 @@ pub fn sample_house(
     Ok(out)
 }
 
-/// Plans a visible draw's shortest path and, when the path ends within T, checks that its last
-/// frame shows some of the target: the spawn, or None (counted in `rej`).
-fn confirm(
+/// Plans a draw's shortest path and, when the path ends within T, checks that its last frame
+/// shows some of the target.
+pub fn plan_draw(
     world: &World,
     renderer: &mut Renderer,
     scene: &GpuScene,
     cam: &CameraConfig,
-    category: Category,
-    seen: Seen,
-    rej: &mut Rejections,
-) -> Result<Option<Spawn>> {
-    let goal = world.goal(seen.object_id)?;
-    let Ok(path) = world.plan(seen.pose, &goal) else {
-        rej.unreachable += 1;
-        return Ok(None);
+    object_id: u32,
+    pose: Pose,
+) -> Result<Outcome> {
+    let goal = world.goal(object_id)?;
+    let Ok(path) = world.plan(pose, &goal) else {
+        return Ok(Outcome::Unreachable);
     };
     if path.len() <= world.steps() {
-        let traj = world.trajectory(seen.pose, &path);
-        let end = traj.poses.last().copied().unwrap_or(seen.pose);
-        let m = renderer.target_stats_batch(scene, cam, &[end], seen.object_id)?;
+        let traj = world.trajectory(pose, &path);
+        let end = traj.poses.last().copied().unwrap_or(pose);
+        let m = renderer.target_stats_batch(scene, cam, &[end], object_id)?;
         if m.first().is_none_or(|m| m.visible_area == 0) {
-            rej.hidden_at_goal += 1;
-            return Ok(None);
+            return Ok(Outcome::HiddenAtGoal);
         }
     }
-    Ok(Some(Spawn {
+    Ok(Outcome::Path(path))
+}
+
+/// A visible draw a class has room for: its outcome (planned now when `planning` is eager and
+/// it is not known yet, recorded in `out.planned`), as a candidate, or None (counted in
+/// `out.rejections`). Unknown with on-demand planning: an unconfirmed candidate.
+#[allow(clippy::too_many_arguments)]
+fn decide(
+    world: &World,
+    renderer: &mut Renderer,
+    scene: &GpuScene,
+    plan: &mut PlanFn,
+    category: Category,
+    seen: Seen,
+    out: &mut HouseSpawns,
+    known: &mut HashMap<DrawKey, Outcome>,
+    planning: Planning,
+) -> Result<Option<Candidate>> {
+    let key = draw_key(seen.object_id, &seen.pose);
+    if !known.contains_key(&key) && planning == Planning::Eager {
+        let outcome = plan(world, renderer, scene, seen.object_id, seen.pose)?;
+        out.planned.push(Planned {
+            object_id: seen.object_id,
+            pose: seen.pose,
+            outcome: outcome.clone(),
+        });
+        known.insert(key, outcome);
+    }
+    let (path, confirmed) = match known.get(&key) {
+        Some(Outcome::Unreachable) => {
+            out.rejections.unreachable += 1;
+            return Ok(None);
+        }
+        Some(Outcome::HiddenAtGoal) => {
+            out.rejections.hidden_at_goal += 1;
+            return Ok(None);
+        }
+        Some(Outcome::Path(p)) => (p.clone(), true),
+        None => (Vec::new(), false),
+    };
+    let goal = world.goal(seen.object_id)?;
+    let spawn = Spawn {
         house_id: world.house.id.clone(),
         object_id: seen.object_id,
         category,
@@ -333,7 +503,138 @@ fn confirm(
         visible_box: seen.visible_box,
         amodal_box: seen.amodal_box,
         shortest_path: path,
-    }))
+    };
+    Ok(Some(Candidate { spawn, confirmed }))
+}
+
+/// Plans the unconfirmed candidates among the first `take[c]` of each category of `hs` (the
+/// allocation's picks). When all pass they are confirmed in place; when one fails, the house is
+/// sampled again knowing every outcome found so far, so its lists become what planning every
+/// draw would have made of them (`docs/generate.md`, "Planning on demand"). Returns whether
+/// anything was planned.
+pub fn confirm_taken(
+    profile: &Profile,
+    split: Split,
+    world: &World,
+    renderer: &mut Renderer,
+    scene: &GpuScene,
+    hs: &mut HouseSpawns,
+    take: &BTreeMap<Category, usize>,
+) -> Result<bool> {
+    let cam = profile.camera;
+    let mut plan = |w: &World, r: &mut Renderer, gs: &GpuScene, id: u32, pose: Pose| {
+        plan_draw(w, r, gs, &cam, id, pose)
+    };
+    confirm_taken_with(profile, split, world, renderer, scene, hs, take, &mut plan)
+}
+
+/// [`confirm_taken`] planning with `plan`.
+#[allow(clippy::too_many_arguments)]
+pub fn confirm_taken_with(
+    profile: &Profile,
+    split: Split,
+    world: &World,
+    renderer: &mut Renderer,
+    scene: &GpuScene,
+    hs: &mut HouseSpawns,
+    take: &BTreeMap<Category, usize>,
+    plan: &mut PlanFn,
+) -> Result<bool> {
+    let mut failed = false;
+    let mut planned_any = false;
+    let known = hs.known();
+    for (c, cands) in hs.candidates.iter_mut() {
+        let n = take.get(c).copied().unwrap_or(0);
+        for cand in cands.iter_mut().take(n).filter(|x| !x.confirmed) {
+            let s = &mut cand.spawn;
+            // A draw is planned once (a list built without its outcome still lists it).
+            let outcome = match known.get(&draw_key(s.object_id, &s.pose)) {
+                Some(o) => o.clone(),
+                None => {
+                    let o = plan(world, renderer, scene, s.object_id, s.pose)?;
+                    planned_any = true;
+                    hs.planned.push(Planned {
+                        object_id: s.object_id,
+                        pose: s.pose,
+                        outcome: o.clone(),
+                    });
+                    o
+                }
+            };
+            match outcome {
+                Outcome::Path(p) => {
+                    s.shortest_path = p;
+                    cand.confirmed = true;
+                }
+                Outcome::Unreachable | Outcome::HiddenAtGoal => failed = true,
+            }
+        }
+    }
+    if failed {
+        let known = Known {
+            planned: std::mem::take(&mut hs.planned),
+            measured: std::mem::take(&mut hs.measured),
+        };
+        *hs = sample_house_with(
+            profile,
+            split,
+            world,
+            renderer,
+            scene,
+            Planning::OnDemand,
+            known,
+            plan,
+        )?;
+    }
+    Ok(planned_any)
+}
+
+/// The picks of an allocation: per house, candidates taken per category.
+pub type Take = BTreeMap<Category, usize>;
+
+/// Plans on demand until every candidate an allocation of `plans` takes is confirmed: allocate,
+/// hand the houses with unconfirmed picks, with their indices, to `confirm` (which calls [`confirm_taken`] on each,
+/// in parallel in a run), and again while a failed pick moved a house's lists. The allocation
+/// then is the one planning every draw would have given: a house's first n candidates are the
+/// same once they all pass, and its count can only have shrunk to no fewer than n
+/// (`docs/generate.md`, "Planning on demand"). Returns the rounds that handed houses over.
+pub fn settle(
+    plans: &mut [HouseSpawns],
+    allocation: impl Fn(&[HouseSpawns]) -> Result<Vec<Take>>,
+    mut confirm: impl FnMut(Vec<(usize, &mut HouseSpawns, &Take)>) -> Result<()>,
+) -> Result<usize> {
+    let mut rounds = 0;
+    let mut before: usize = plans.iter().map(|h| h.planned.len()).sum();
+    loop {
+        let take = allocation(plans)?;
+        let work: Vec<(usize, &mut HouseSpawns, &Take)> = plans
+            .iter_mut()
+            .zip(&take)
+            .enumerate()
+            .filter(|(_, (h, t))| {
+                h.candidates.iter().any(|(c, v)| {
+                    let n = t.get(c).copied().unwrap_or(0);
+                    v.iter().take(n).any(|x| !x.confirmed)
+                })
+            })
+            .map(|(i, (h, t))| (i, h, t))
+            .collect();
+        if work.is_empty() {
+            return Ok(rounds);
+        }
+        rounds += 1;
+        confirm(work)?;
+        // Each round plans at least one pick, and a house has finitely many draws: a round that
+        // planned nothing would repeat forever.
+        let now: usize = plans.iter().map(|h| h.planned.len()).sum();
+        if now == before {
+            return Err(crate::error::Error::invalid(
+                "plan",
+                "planning on demand made no progress".to_string(),
+            ));
+        }
+        before = now;
+    }
 }
 
 /// The target's numbers for each draw, one render batch per target object, in draw order.
@@ -524,7 +825,10 @@ mod tests {
                         }
                     }
                     if pools.accepted[k].len() < want {
-                        pools.accepted[k].push(s);
+                        pools.accepted[k].push(Candidate {
+                            spawn: s,
+                            confirmed: true,
+                        });
                     }
                 }
             }
@@ -548,7 +852,16 @@ mod tests {
                 let gs = r
                     .upload(&crate::house::build_scene(&world.house))
                     .expect("upload");
-                let fast = sample_house(&p, split, &world, &mut r, &gs).expect("sample");
+                let fast = sample_house(
+                    &p,
+                    split,
+                    &world,
+                    &mut r,
+                    &gs,
+                    Planning::Eager,
+                    Known::default(),
+                )
+                .expect("sample");
                 let plain = reference_sample_house(&p, split, &world, &mut r, &gs);
                 assert_eq!(fast.candidates, plain.candidates, "{id}");
                 let (a, b) = (&fast.rejections, &plain.rejections);
@@ -564,7 +877,7 @@ mod tests {
                     .filter(|v| {
                         let hard = v
                             .iter()
-                            .filter(|s| s.visibility < p.spawn.hard_below)
+                            .filter(|s| s.spawn.visibility < p.spawn.hard_below)
                             .count();
                         !v.is_empty() && (hard < 3 || v.len() - hard < 3)
                     })
@@ -650,6 +963,97 @@ mod tests {
             views > 300 && visible > views / 3,
             "too few views tested: {views}, {visible}"
         );
+    }
+
+    /// Planning on demand picks exactly what planning every draw picks — the same spawns, paths
+    /// and instance numbers — when planning fails often: over four ci houses whose planner is
+    /// made to call every draw with a pose hash ≡ 0 mod 4 unreachable, with one category's quota
+    /// taking every candidate there is (houses used up) and the others about half.
+    #[test]
+    fn planning_on_demand_picks_what_planning_every_draw_picks() {
+        let p = Profile::resolve("ci", &manifests()).expect("ci profile");
+        let (lists, mut r) = houses_and_renderer();
+        let cam = p.camera;
+        let split = Split::Train;
+        let planned = std::cell::Cell::new(0usize);
+        let mut plan = |w: &World, r: &mut Renderer, gs: &GpuScene, id: u32, pose: Pose| {
+            planned.set(planned.get() + 1);
+            let h = (pose.x.to_bits() ^ pose.z.to_bits().rotate_left(7)).wrapping_mul(0x9e37_79b9);
+            if (h >> 28) % 4 == 0 {
+                return Ok(Outcome::Unreachable);
+            }
+            plan_draw(w, r, gs, &cam, id, pose)
+        };
+        let houses: Vec<(World, GpuScene)> = lists.splits[&split]
+            .iter()
+            .take(4)
+            .map(|id| {
+                let world = World::generate(&p, id).expect("house");
+                let gs = r
+                    .upload(&crate::house::build_scene(&world.house))
+                    .expect("upload");
+                (world, gs)
+            })
+            .collect();
+        let sample = |r: &mut Renderer, planning, plan: &mut PlanFn| -> Vec<HouseSpawns> {
+            houses
+                .iter()
+                .map(|(w, gs)| {
+                    sample_house_with(&p, split, w, r, gs, planning, Known::default(), plan)
+                        .expect("sample")
+                })
+                .collect()
+        };
+        let eager = sample(&mut r, Planning::Eager, &mut plan);
+        let planned_eagerly = planned.replace(0);
+        let counts: Vec<BTreeMap<Category, usize>> =
+            eager.iter().map(HouseSpawns::counts).collect();
+        let quota: BTreeMap<Category, u32> = Category::ALL
+            .iter()
+            .enumerate()
+            .map(|(k, &c)| {
+                let all: usize = counts.iter().map(|m| m[&c]).sum();
+                (c, if k == 0 { all } else { all.div_ceil(2) } as u32)
+            })
+            .collect();
+        let alloc = |plans: &[HouseSpawns]| -> Result<Vec<Take>> {
+            let counts: Vec<_> = plans.iter().map(HouseSpawns::counts).collect();
+            Ok(allocate(&counts, &quota).expect("quota within the candidates"))
+        };
+        let picks = |plans: &[HouseSpawns]| -> Vec<Vec<Candidate>> {
+            let take = alloc(plans).expect("allocation");
+            plans
+                .iter()
+                .zip(&take)
+                .map(|(h, t)| {
+                    h.candidates
+                        .iter()
+                        .flat_map(|(c, v)| v.iter().take(t.get(c).copied().unwrap_or(0)).cloned())
+                        .collect()
+                })
+                .collect()
+        };
+        let mut lazy = sample(&mut r, Planning::OnDemand, &mut plan);
+        let rounds = settle(&mut lazy, alloc, |work| {
+            for (i, hs, t) in work {
+                let (w, gs) = &houses[i];
+                confirm_taken_with(&p, split, w, &mut r, gs, hs, t, &mut plan)?;
+            }
+            Ok(())
+        })
+        .expect("settle");
+        let planned_on_demand = planned.get();
+        let (a, b) = (picks(&eager), picks(&lazy));
+        assert!(b.iter().flatten().all(|c| c.confirmed));
+        assert_eq!(a, b, "the picks differ");
+        let failed: u64 = lazy.iter().map(|h| h.rejections.unreachable).sum();
+        eprintln!(
+            "{} picks; planned {planned_eagerly} draws eagerly, {planned_on_demand} on demand in \
+             {rounds} rounds ({failed} failed)",
+            a.iter().flatten().count()
+        );
+        assert!(rounds >= 2 && failed > 0, "no failing pick exercised");
+        assert!(planned_on_demand < planned_eagerly);
     }
 
     #[test]
