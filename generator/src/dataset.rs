@@ -303,7 +303,6 @@ pub struct Chosen {
     pub spawn: Spawn,
 }
 
-/// The instances of a split, per house in list order.
 /// The instances of a split, per house in list order; every pick must be confirmed
 /// ([`settle_splits`]).
 pub fn choose(split: Split, plans: &[HouseSpawns], p: &Profile) -> Result<Vec<Vec<Chosen>>> {
