@@ -25,6 +25,10 @@ impl Pose {
             yaw_deg: normalize_deg(yaw_deg),
         }
     }
+    /// The exact bits of x, z and yaw: a key that matches a pose only by itself (no rounding).
+    pub fn bits(&self) -> [u32; 3] {
+        [self.x.to_bits(), self.z.to_bits(), self.yaw_deg.to_bits()]
+    }
     /// Unit forward vector on the floor plane as (x, z).
     pub fn forward(&self) -> (f32, f32) {
         let r = self.yaw_deg.to_radians();

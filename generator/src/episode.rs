@@ -93,11 +93,7 @@ pub fn render_episodes(
             t.poses
                 .iter()
                 .map(|q| {
-                    let key = (
-                        s.object_id,
-                        [q.x.to_bits(), q.z.to_bits(), q.yaw_deg.to_bits()],
-                    );
-                    *index.entry(key).or_insert_with(|| {
+                    *index.entry((s.object_id, q.bits())).or_insert_with(|| {
                         unique.push((s.object_id, *q));
                         unique.len() - 1
                     })

@@ -175,10 +175,7 @@ pub struct Planned {
 pub type DrawKey = (u32, [u32; 3]);
 
 fn draw_key(object_id: u32, p: &Pose) -> DrawKey {
-    (
-        object_id,
-        [p.x.to_bits(), p.z.to_bits(), p.yaw_deg.to_bits()],
-    )
+    (object_id, p.bits())
 }
 
 impl HouseSpawns {
