@@ -482,6 +482,21 @@ pub fn bench_codecs(w: u32, h: u32, n: usize) -> Result<Vec<CodecTiming>> {
         kb: 0.0,
         ms: dec,
     });
+    // Its area and box, as the renderer's readback accumulates them row by row.
+    let m = crate::mask::Mask {
+        width: w,
+        height: h,
+        data: mask,
+    };
+    let t = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(std::hint::black_box(&m).area_and_bbox((0, 0)));
+    }
+    out.push(CodecTiming {
+        codec: "mask area + box (object mask)".into(),
+        kb: 0.0,
+        ms: t.elapsed().as_secs_f64() * 1000.0 / n as f64,
+    });
     Ok(out)
 }
 

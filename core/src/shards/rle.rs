@@ -322,29 +322,43 @@ impl Ones {
 }
 
 /// Calls `f(x)` for every `x` where `above[x]` and `row[x]` differ in being non-zero, in
-/// increasing order; eight pixels at a time, so unchanged stretches cost one compare per word.
+/// increasing order. Most rows equal the one above (empty rows, a shape's straight sides), so
+/// rows and then 64-pixel blocks are first compared whole (a vectorised `memcmp`); only blocks
+/// that differ are walked eight pixels at a time.
 fn row_changes(above: &[u8], row: &[u8], mut f: impl FnMut(usize)) {
+    if above == row {
+        return;
+    }
     // High bit of each byte set where the byte is non-zero.
     const LOW: u64 = 0x7f7f_7f7f_7f7f_7f7f;
     const HIGH: u64 = 0x8080_8080_8080_8080;
+    const BLOCK: usize = 64;
     let nonzero = |v: u64| ((v & LOW).wrapping_add(LOW) | v) & HIGH;
     let word = |b: &[u8]| u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]);
-    let (mut a, mut r) = (above.chunks_exact(8), row.chunks_exact(8));
-    for (k, (wa, wr)) in (&mut a).zip(&mut r).enumerate() {
-        let (va, vr) = (word(wa), word(wr));
-        if va == vr {
+    let n = above.len().min(row.len());
+    let (above, row) = (&above[..n], &row[..n]);
+    for (b, (ba, br)) in above.chunks(BLOCK).zip(row.chunks(BLOCK)).enumerate() {
+        if ba == br {
             continue;
         }
-        let mut d = nonzero(va) ^ nonzero(vr);
-        while d != 0 {
-            f(k * 8 + (d.trailing_zeros() / 8) as usize);
-            d &= d - 1;
+        let at = b * BLOCK;
+        let (mut a, mut r) = (ba.chunks_exact(8), br.chunks_exact(8));
+        for (k, (wa, wr)) in (&mut a).zip(&mut r).enumerate() {
+            let (va, vr) = (word(wa), word(wr));
+            if va == vr {
+                continue;
+            }
+            let mut d = nonzero(va) ^ nonzero(vr);
+            while d != 0 {
+                f(at + k * 8 + (d.trailing_zeros() / 8) as usize);
+                d &= d - 1;
+            }
         }
-    }
-    let base = row.len() - r.remainder().len();
-    for (i, (&x, &y)) in a.remainder().iter().zip(r.remainder()).enumerate() {
-        if (x != 0) != (y != 0) {
-            f(base + i);
+        let base = at + br.len() - r.remainder().len();
+        for (i, (&x, &y)) in a.remainder().iter().zip(r.remainder()).enumerate() {
+            if (x != 0) != (y != 0) {
+                f(base + i);
+            }
         }
     }
 }
@@ -441,11 +455,11 @@ mod tests {
 
     proptest! {
         /// The row-difference encoder gives exactly the runs of the column-major walk, for
-        /// widths that are and are not multiples of the 8-pixel word, with arbitrary byte
-        /// values as "inside".
+        /// widths that are and are not multiples of the 8-pixel word and the 64-pixel block,
+        /// with arbitrary byte values as "inside".
         #[test]
         fn encode_matches_the_column_walk(
-            w in 1usize..40, h in 1usize..30, seed in any::<u64>(), density in 0u8..5,
+            w in 1usize..200, h in 1usize..30, seed in any::<u64>(), density in 0u8..5,
         ) {
             let mut s = seed | 1;
             let mask: Vec<u8> = (0..w * h).map(|_| {

@@ -851,7 +851,8 @@ impl Renderer {
 
     /// RGB, ids and the target's masks of `poses`, without depth ([`Frame::depth`] is empty),
     /// handed to `f`: what an episode stores. The frames live in buffers this renderer keeps
-    /// and reuses on the next call, and the depth plane is neither copied out nor unpacked.
+    /// and reuses on the next call, and the metric depth is neither drawn, copied out nor
+    /// unpacked.
     pub fn with_frames<R>(
         &mut self,
         gs: &GpuScene,
@@ -1143,9 +1144,14 @@ impl Renderer {
         &'a self,
         indices: &'a wgpu::Buffer,
         ranges: &[(u32, u32)],
+        depth: bool,
     ) -> Vec<Draw<'a>> {
-        self.pipelines
-            .shaded
+        let pipelines = if depth {
+            &self.pipelines.shaded
+        } else {
+            &self.pipelines.plain
+        };
+        pipelines
             .iter()
             .zip(ranges)
             .map(|(pipeline, &range)| Draw {
@@ -1246,14 +1252,16 @@ impl Renderer {
                 Self::attachment(ids, true),
                 Self::attachment(depth_m, false),
             ];
+            // Without depth the plain pipelines draw into the first two targets only.
+            let targets = &targets[..if depth { 3 } else { 2 }];
             let depth_buffer = Some((depth_b, clear, wgpu::StoreOp::Discard));
             let shaded = match (&culled, &self.culled) {
-                (None, _) => self.shaded_draws(&gs.sorted, &gs.surface_ranges),
-                (Some(ranges), Some(b)) => self.shaded_draws(b, &ranges[k]),
+                (None, _) => self.shaded_draws(&gs.sorted, &gs.surface_ranges, depth),
+                (Some(ranges), Some(b)) => self.shaded_draws(b, &ranges[k], depth),
                 // No triangle of the batch reaches the image: nothing to draw.
                 (Some(_), None) => Vec::new(),
             };
-            self.pass(&mut enc, gs, &targets, depth_buffer, k, &shaded, None);
+            self.pass(&mut enc, gs, targets, depth_buffer, k, &shaded, None);
             let planes = [&t.colour, &t.ids, &t.depth_m];
             for (n, tex) in planes
                 .into_iter()

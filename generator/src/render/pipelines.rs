@@ -129,6 +129,8 @@ pub(super) struct Pipelines {
     pub material_bgl: wgpu::BindGroupLayout,
     /// Shaded frame (colour, id, metric depth) per surface family, back faces culled.
     pub shaded: Vec<wgpu::RenderPipeline>,
+    /// The same without the metric depth target (frames whose depth is not read back).
+    pub plain: Vec<wgpu::RenderPipeline>,
     /// Visible mask of the target with its own depth test (mask-only path).
     pub visible: wgpu::RenderPipeline,
     /// The target alone on the canvas, no culling, no depth.
@@ -250,23 +252,32 @@ impl Pipelines {
         // No depth pre-pass: with the specialised shaders, rasterising the scene twice cost more
         // on lavapipe than the overdraw it saved (measured in docs/benchmarks.md).
         let back = Some(wgpu::Face::Back);
-        let shaded = SURFACES
-            .iter()
-            .map(|&s| {
-                pipeline(
-                    "shaded",
-                    "vs_image",
-                    ("fs_shaded", &SurfacePattern::of(s).constants()),
-                    &[
-                        target(COLOUR_FORMAT),
-                        target(ID_FORMAT),
-                        target(DEPTH_M_FORMAT),
-                    ],
-                    less(),
-                    back,
-                )
-            })
-            .collect();
+        let per_surface = |entry: &str, targets: &[Option<wgpu::ColorTargetState>]| {
+            SURFACES
+                .iter()
+                .map(|&s| {
+                    let constants = SurfacePattern::of(s).constants();
+                    pipeline(
+                        entry,
+                        "vs_image",
+                        (entry, &constants),
+                        targets,
+                        less(),
+                        back,
+                    )
+                })
+                .collect()
+        };
+        let colour_id = [target(COLOUR_FORMAT), target(ID_FORMAT)];
+        let shaded = per_surface(
+            "fs_shaded",
+            &[
+                colour_id[0].clone(),
+                colour_id[1].clone(),
+                target(DEPTH_M_FORMAT),
+            ],
+        );
+        let plain = per_surface("fs_plain", &colour_id);
         // The same depth test over the same surface-sorted triangles as the shaded pass, so at
         // exact depth ties the same (first) triangle wins and the mask-only path gives the
         // visible mask of the full frames.
@@ -323,6 +334,7 @@ impl Pipelines {
             frame_bgl,
             material_bgl,
             shaded,
+            plain,
             visible,
             cover,
             fill_visible,

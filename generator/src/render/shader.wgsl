@@ -1,5 +1,5 @@
-// Scene shader: two vertex stages (image, canvas), three fragment entry points (shaded frame,
-// visible mask of the target, amodal coverage). The shaded frame writes colour, instance id and
+// Scene shader: two vertex stages (image, canvas), four fragment entry points (shaded frame
+// with and without metric depth, visible mask of the target, amodal coverage). The shaded frame writes colour, instance id and
 // depth in metres along the view axis (as f32 bits) to three targets.
 
 struct Frame {
@@ -151,17 +151,37 @@ struct ShadedOut {
     @location(2) depth: u32,
 };
 
-@fragment
-fn fs_shaded(v: VOut) -> ShadedOut {
+// The display colour of a fragment.
+fn shade(v: VOut) -> vec4<f32> {
     let w = clamp(pattern(v), 0.0, 1.0);
     let albedo = mix(v.base, v.accent, w);
     // Linear → display with gamma 2 (sqrt is far cheaper than pow on the CPU) since the target
     // is a plain UNORM texture.
     let c = sqrt(clamp(albedo * v.face.x, vec3<f32>(0.0), vec3<f32>(1.0)));
+    return vec4<f32>(c, 1.0);
+}
+
+@fragment
+fn fs_shaded(v: VOut) -> ShadedOut {
     var o: ShadedOut;
-    o.colour = vec4<f32>(c, 1.0);
+    o.colour = shade(v);
     o.id = v.id;
     o.depth = bitcast<u32>(v.depth);
+    return o;
+}
+
+struct PlainOut {
+    @location(0) colour: vec4<f32>,
+    @location(1) id: u32,
+};
+
+// The shaded frame without the metric depth target (episodes store no depth): one attachment
+// less to write per fragment.
+@fragment
+fn fs_plain(v: VOut) -> PlainOut {
+    var o: PlainOut;
+    o.colour = shade(v);
+    o.id = v.id;
     return o;
 }
 

@@ -388,8 +388,9 @@ fn background_agrees_between_ids_and_depth_and_rgb_is_deterministic() {
         let batch = r.render_batch(&gs, &cam, &poses, Some(2)).expect("batch");
         assert!(batch == single, "batch of {n} differs from one at a time");
     }
-    // The episode path: the same frames without depth, in buffers reused across calls (a
-    // longer call, then a shorter one, then the first again).
+    // The episode path: the same frames without depth (drawn by the pipelines without the
+    // metric-depth target), in buffers reused across calls (a longer call, then a shorter one,
+    // then the first again).
     let without_depth = |f: &Frame| Frame {
         depth: Vec::new(),
         ..f.clone()
