@@ -120,6 +120,8 @@ fn bench_houses_prints_json_last() {
     let last = out.lines().last().unwrap();
     let v: serde_json::Value = serde_json::from_str(last).unwrap();
     assert_eq!(v["houses"], 4);
+    // The tests run a dev build, and the line says so (its numbers are not release numbers).
+    assert_eq!(v["build"], "dev");
     assert!(v["seconds"].as_f64().unwrap() > 0.0);
     assert!(v["shortest_path_median_ms"].as_f64().is_some());
     assert!(v["shortest_path_found"].as_u64().unwrap() >= 8);

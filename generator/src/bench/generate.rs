@@ -46,8 +46,10 @@ pub struct SplitSample {
     pub full_houses: usize,
     /// Instances generated.
     pub instances: u64,
-    /// Frames rendered.
+    /// Frames written.
     pub frames: u64,
+    /// Distinct frames drawn for them (an instance's paths share repeated poses).
+    pub frames_drawn: u64,
     /// Bytes written.
     pub bytes: u64,
     /// Seconds sampling spawns.
@@ -72,8 +74,10 @@ pub struct GenerateBench {
     pub workers: usize,
     /// Instances generated.
     pub instances: u64,
-    /// Frames rendered.
+    /// Frames written.
     pub frames: u64,
+    /// Distinct frames drawn for them.
+    pub frames_drawn: u64,
     /// Bytes written.
     pub bytes: u64,
     /// Wall seconds of the whole benchmark.
@@ -82,8 +86,10 @@ pub struct GenerateBench {
     pub spawn_seconds: f64,
     /// Seconds rendering and writing episodes.
     pub episode_seconds: f64,
-    /// Frames per episode second.
+    /// Frames written per episode second.
     pub frames_per_second: f64,
+    /// Frames drawn per episode second: the rate to set against `evr bench render`'s.
+    pub drawn_per_second: f64,
     /// MB written per episode second.
     pub mb_per_second: f64,
     /// Each split's sample and projection.
@@ -156,11 +162,13 @@ pub fn generate_bench(
         workers,
         instances: splits.iter().map(|x| x.instances).sum(),
         frames: frames as u64,
+        frames_drawn: splits.iter().map(|x| x.frames_drawn).sum(),
         bytes: bytes as u64,
         seconds: t.elapsed().as_secs_f64(),
         spawn_seconds,
         episode_seconds,
         frames_per_second: frames / episode_seconds.max(1e-9),
+        drawn_per_second: sum(|x| x.frames_drawn as f64) / episode_seconds.max(1e-9),
         mb_per_second: bytes / 1e6 / episode_seconds.max(1e-9),
         projected_paper_frames: full_frames,
         projected_paper_minutes: sum(|x| x.projected_minutes),
@@ -182,6 +190,7 @@ fn sample(full: &Profile, s: Split, houses: usize, r: &dataset::GenerateReport) 
         full_houses,
         instances: r.instances.values().sum(),
         frames,
+        frames_drawn: r.frames_drawn,
         bytes: r.bytes,
         spawn_seconds: r.spawn_seconds,
         episode_seconds: r.episode_seconds,

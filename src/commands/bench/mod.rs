@@ -63,6 +63,12 @@ impl Args {
 
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
+    if BUILD == "dev" {
+        tracing::warn!(
+            "a dev build: compare these numbers only with other dev builds' (docs/benchmarks.md \
+             measures `cargo run --release`)"
+        );
+    }
     match a.what {
         What::Houses(a) => houses::run(a, manifests),
         What::Codec(a) => codec::run(a),
@@ -75,11 +81,21 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
     }
 }
 
-/// Prints `report` (a serialised report struct) as one JSON line, with `"bench": name` and the
-/// `extra` keys added.
+/// The build the numbers come from: `release` (what `scripts/reproduce.sh` and the documented
+/// numbers use) or `dev` (debug assertions on; the workspace's own code at opt-level 1 unless
+/// `CARGO_PROFILE_DEV_OPT_LEVEL` raises it, which generation pays 12–20 % for).
+const BUILD: &str = if cfg!(debug_assertions) {
+    "dev"
+} else {
+    "release"
+};
+
+/// Prints `report` (a serialised report struct) as one JSON line, with `"bench": name`, the
+/// build and the `extra` keys added.
 fn print(name: &str, report: Value, extra: &[(&str, Value)]) -> Result<()> {
     let mut v = report;
     v["bench"] = name.into();
+    v["build"] = BUILD.into();
     for (k, x) in extra {
         v[*k] = x.clone();
     }
