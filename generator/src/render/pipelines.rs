@@ -268,16 +268,13 @@ impl Pipelines {
                 })
                 .collect()
         };
-        let colour_id = [target(COLOUR_FORMAT), target(ID_FORMAT)];
-        let shaded = per_surface(
-            "fs_shaded",
-            &[
-                colour_id[0].clone(),
-                colour_id[1].clone(),
-                target(DEPTH_M_FORMAT),
-            ],
+        let (colour, id, depth_m) = (
+            target(COLOUR_FORMAT),
+            target(ID_FORMAT),
+            target(DEPTH_M_FORMAT),
         );
-        let plain = per_surface("fs_plain", &colour_id);
+        let shaded = per_surface("fs_shaded", &[colour.clone(), id.clone(), depth_m]);
+        let plain = per_surface("fs_plain", &[colour, id]);
         // The same depth test over the same surface-sorted triangles as the shaded pass, so at
         // exact depth ties the same (first) triangle wins and the mask-only path gives the
         // visible mask of the full frames.
