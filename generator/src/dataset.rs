@@ -311,23 +311,20 @@ pub fn choose(split: Split, plans: &[HouseSpawns], p: &Profile) -> Result<Vec<Ve
         .iter()
         .zip(take)
         .map(|(h, t)| {
-            let mut v = Vec::new();
-            for (c, cands) in &h.candidates {
-                let n = t.get(c).copied().unwrap_or(0);
-                for (k, s) in cands.iter().take(n).enumerate() {
+            h.taken(&t)
+                .map(|(c, k, s)| {
                     if !s.confirmed {
                         return Err(Error::invalid(
                             "plan",
                             format!("{}: a {c} pick is not planned", h.house_id),
                         ));
                     }
-                    v.push(Chosen {
+                    Ok(Chosen {
                         instance_id: format!("{}/{}/{}/{k:02}", split.name(), h.house_id, c.name()),
                         spawn: s.spawn.clone(),
-                    });
-                }
-            }
-            Ok(v)
+                    })
+                })
+                .collect()
         })
         .collect()
 }
@@ -604,16 +601,13 @@ pub fn generate(
         .iter()
         .map(|&split| Ok((split, lists.for_profile(p, split)?)))
         .collect::<Result<Vec<_>>>()?;
-    let house_plans = plan_houses(p, &split_ids, opts, &renders, &pool, progress, &mut report)?;
-    let mut house_plans = house_plans;
+    let mut house_plans = plan_houses(p, &split_ids, opts, &renders, &pool, progress, &mut report)?;
     let t_settle = std::time::Instant::now();
     let split_list: Vec<Split> = split_ids.iter().map(|(s, _)| *s).collect();
     let rounds = settle_splits(p, &split_list, &mut house_plans, opts, &renders, &pool)?;
-    tracing::debug!(
-        "picks planned in {rounds} rounds, {:.1} s",
-        t_settle.elapsed().as_secs_f64()
-    );
-    report.spawn_seconds += t_settle.elapsed().as_secs_f64();
+    let settle_seconds = t_settle.elapsed().as_secs_f64();
+    tracing::debug!("picks planned in {rounds} rounds, {settle_seconds:.1} s");
+    report.spawn_seconds += settle_seconds;
     let mut plans = Vec::with_capacity(opts.splits.len());
     for ((split, ids), hp) in split_ids.into_iter().zip(house_plans) {
         let chosen = allocate_split(p, split, &ids, &hp, &mut report)?;

@@ -190,6 +190,17 @@ impl HouseSpawns {
     pub fn counts(&self) -> BTreeMap<Category, usize> {
         self.candidates.iter().map(|(c, v)| (*c, v.len())).collect()
     }
+    /// The candidates an allocation's `take` picks: the first `take[c]` of each category, with
+    /// their index in it.
+    pub fn taken<'a>(
+        &'a self,
+        take: &'a Take,
+    ) -> impl Iterator<Item = (Category, usize, &'a Candidate)> + 'a {
+        self.candidates.iter().flat_map(move |(&c, v)| {
+            let n = take.get(&c).copied().unwrap_or(0);
+            v.iter().take(n).enumerate().map(move |(k, x)| (c, k, x))
+        })
+    }
 }
 
 /// Which visible draws [`sample_house`] plans.
@@ -283,13 +294,17 @@ pub fn sample_house(
     planning: Planning,
     known: Known,
 ) -> Result<HouseSpawns> {
-    let cam = profile.camera;
-    let mut plan = |w: &World, r: &mut Renderer, gs: &GpuScene, id: u32, pose: Pose| {
-        plan_draw(w, r, gs, &cam, id, pose)
-    };
+    let mut plan = planner(profile.camera);
     sample_house_with(
         profile, split, world, renderer, scene, planning, known, &mut plan,
     )
+}
+
+/// The run's planner: [`plan_draw`] with camera `cam`.
+fn planner(
+    cam: CameraConfig,
+) -> impl FnMut(&World, &mut Renderer, &GpuScene, u32, Pose) -> Result<Outcome> {
+    move |w, r, gs, id, pose| plan_draw(w, r, gs, &cam, id, pose)
 }
 
 /// Plans one draw of a house: (world, renderer, scene, target, pose) → outcome. [`plan_draw`]
@@ -518,10 +533,7 @@ pub fn confirm_taken(
     hs: &mut HouseSpawns,
     take: &BTreeMap<Category, usize>,
 ) -> Result<bool> {
-    let cam = profile.camera;
-    let mut plan = |w: &World, r: &mut Renderer, gs: &GpuScene, id: u32, pose: Pose| {
-        plan_draw(w, r, gs, &cam, id, pose)
-    };
+    let mut plan = planner(profile.camera);
     confirm_taken_with(profile, split, world, renderer, scene, hs, take, &mut plan)
 }
 
@@ -608,12 +620,7 @@ pub fn settle(
             .iter_mut()
             .zip(&take)
             .enumerate()
-            .filter(|(_, (h, t))| {
-                h.candidates.iter().any(|(c, v)| {
-                    let n = t.get(c).copied().unwrap_or(0);
-                    v.iter().take(n).any(|x| !x.confirmed)
-                })
-            })
+            .filter(|(_, (h, t))| h.taken(t).any(|(_, _, x)| !x.confirmed))
             .map(|(i, (h, t))| (i, h, t))
             .collect();
         if work.is_empty() {
@@ -1022,12 +1029,7 @@ mod tests {
             plans
                 .iter()
                 .zip(&take)
-                .map(|(h, t)| {
-                    h.candidates
-                        .iter()
-                        .flat_map(|(c, v)| v.iter().take(t.get(c).copied().unwrap_or(0)).cloned())
-                        .collect()
-                })
+                .map(|(h, t)| h.taken(t).map(|(_, _, x)| x.clone()).collect())
                 .collect()
         };
         let mut lazy = sample(&mut r, Planning::OnDemand, &mut plan);
