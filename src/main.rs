@@ -35,6 +35,8 @@ enum Command {
     Render(commands::render::Args),
     /// Regenerate a profile's dataset into sharded Parquet (resumable; --shard K/N).
     Generate(commands::generate::Args),
+    /// Render stage 0's data: frames of the training houses with per-pixel classes and depth.
+    Views(commands::views::Args),
     /// Check a dataset: checksums, schema version, row counts, every row's invariants.
     Verify(commands::verify::Args),
     /// The appendix category table of a dataset (Markdown, LaTeX, JSON).
@@ -74,6 +76,7 @@ fn main() {
         .unwrap_or_else(evr_core::profile::default_manifests_dir);
     let renders = match &cli.command {
         Command::Generate(a) => Some(a.render_workers()),
+        Command::Views(a) => Some(a.render_workers()),
         Command::Reproduce(a) => Some(a.render_workers()),
         Command::Bench(a) => a.render_workers(),
         _ => None,
@@ -88,6 +91,7 @@ fn main() {
         Command::Bench(a) => commands::bench::run(a, &manifests),
         Command::Render(a) => commands::render::run(a, &manifests),
         Command::Generate(a) => commands::generate::run(a, &manifests),
+        Command::Views(a) => commands::views::run(a, &manifests),
         Command::Verify(a) => commands::verify::run(a),
         Command::Stats(a) => commands::stats::run(a),
         Command::Merge(a) => commands::merge::run(a),

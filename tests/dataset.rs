@@ -460,7 +460,9 @@ fn world_and_episode_reproduce_the_stored_rows() {
                 }
             }
             TableKind::Episodes => episodes.extend(read_file::<EpisodeRecord>(&path).unwrap()),
-            TableKind::Predictions => panic!("a dataset lists no predictions"),
+            TableKind::Predictions | TableKind::Views => {
+                panic!("a dataset lists no predictions or views")
+            }
         }
     }
     let mut worlds: BTreeMap<String, World> = BTreeMap::new();

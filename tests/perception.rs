@@ -621,6 +621,7 @@ fn training_runs_side_by_side_end_at_the_bytes_of_runs_one_after_the_other() {
                     val_instances: Some(2),
                     checkpoint_every: 25,
                     stop_after: None,
+                    no_c4_cache: false,
                 },
                 after: vec![],
             })

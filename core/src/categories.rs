@@ -141,6 +141,67 @@ impl Kind {
     }
 }
 
+/// The classes of stage 0's dense labels (the `views` table's `labels` plane): what every pixel
+/// of a frame shows. Index 0 is the house itself or nothing (walls, floor, ceiling, doors,
+/// windows), then the 8 target categories in label order, then the clutter kinds in
+/// [`Clutter::ALL`] order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DenseClass {
+    /// Structure, or no surface.
+    Structure,
+    /// A recognition target's category.
+    Target(Category),
+    /// A clutter kind.
+    Clutter(Clutter),
+}
+
+impl DenseClass {
+    /// Number of dense classes: structure, the targets, the clutter kinds.
+    pub const COUNT: usize = 1 + Category::COUNT + Clutter::ALL.len();
+
+    /// The class of an object of kind `kind` (None: structure).
+    pub fn of(kind: Option<Kind>) -> DenseClass {
+        match kind {
+            None => DenseClass::Structure,
+            Some(Kind::Target(c)) => DenseClass::Target(c),
+            Some(Kind::Clutter(c)) => DenseClass::Clutter(c),
+        }
+    }
+
+    /// The label stored per pixel (0..[`DenseClass::COUNT`]).
+    pub fn index(self) -> u8 {
+        match self {
+            DenseClass::Structure => 0,
+            DenseClass::Target(c) => 1 + c.index() as u8,
+            DenseClass::Clutter(c) => (1 + Category::COUNT + c as usize) as u8,
+        }
+    }
+
+    /// The class with label `i`.
+    pub fn from_index(i: u8) -> Option<DenseClass> {
+        let i = i as usize;
+        if i == 0 {
+            Some(DenseClass::Structure)
+        } else if i <= Category::COUNT {
+            Category::from_index(i - 1).map(DenseClass::Target)
+        } else {
+            Clutter::ALL
+                .get(i - 1 - Category::COUNT)
+                .copied()
+                .map(DenseClass::Clutter)
+        }
+    }
+
+    /// Its name (`structure`, a category or a clutter name).
+    pub fn name(self) -> &'static str {
+        match self {
+            DenseClass::Structure => "structure",
+            DenseClass::Target(c) => c.name(),
+            DenseClass::Clutter(c) => c.name(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,6 +215,23 @@ mod tests {
         }
         assert_eq!(Category::from_index(8), None);
         assert_eq!(Category::from_name("lamp"), None);
+    }
+
+    #[test]
+    fn dense_classes_are_numbered_once_each() {
+        let mut seen = std::collections::HashSet::new();
+        let all = std::iter::once(None)
+            .chain(Category::ALL.iter().map(|&c| Some(Kind::Target(c))))
+            .chain(Clutter::ALL.iter().map(|&c| Some(Kind::Clutter(c))));
+        for k in all {
+            let d = DenseClass::of(k);
+            assert!((d.index() as usize) < DenseClass::COUNT);
+            assert_eq!(DenseClass::from_index(d.index()), Some(d));
+            assert!(seen.insert(d.index()), "{} twice", d.name());
+        }
+        assert_eq!(seen.len(), DenseClass::COUNT);
+        assert_eq!(DenseClass::from_index(DenseClass::COUNT as u8), None);
+        assert_eq!(DenseClass::of(Some(Kind::Target(Category::Bed))).index(), 1);
     }
 
     #[test]

@@ -6,6 +6,8 @@
 //! - [`bbox`], [`mask`], [`canvas`]: the one pixel box, binary mask (IoUs, COCO RLE) and the
 //!   image ↔ amodal-canvas geometry, used by the renderer, the shards, the metrics and the reward.
 //! - [`profile`]: the validated profile (seed, splits, image sizes, quotas, …).
+//! - [`dense`]: the views of stage 0 (the backbone's pretraining on dense labels): their config
+//!   and houses.
 //! - [`score`]: the per-prediction metrics (spec §8), used by the evaluator, the trainer's
 //!   validation and the policy's reward.
 //! - [`rng`]: the seeded random streams every random choice flows from.
@@ -23,6 +25,7 @@ pub mod bbox;
 pub mod camera;
 pub mod canvas;
 pub mod categories;
+pub mod dense;
 pub mod error;
 pub mod mask;
 pub mod pose;

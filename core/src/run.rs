@@ -215,6 +215,10 @@ pub enum MetricsLine {
     PolicyTrain(PolicyUpdate),
     /// One validation of the greedy policy (stage 2).
     PolicyVal(PolicyVal),
+    /// One optimiser step of the backbone's pretraining on dense labels (stage 0).
+    DenseTrain(DenseStep),
+    /// One validation of stage 0 on its held-out training houses.
+    DenseVal(DenseVal),
 }
 
 impl MetricsLine {
@@ -225,6 +229,8 @@ impl MetricsLine {
             MetricsLine::Val(l) => l.step,
             MetricsLine::PolicyTrain(l) => l.step,
             MetricsLine::PolicyVal(l) => l.step,
+            MetricsLine::DenseTrain(l) => l.step,
+            MetricsLine::DenseVal(l) => l.step,
         }
     }
 
@@ -285,6 +291,52 @@ pub struct PerceptionVal {
     pub baseline_box_iou: f64,
     /// The copy baseline's AMask-IoU.
     pub baseline_mask_iou: f64,
+}
+
+/// A stage-0 training step's metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DenseStep {
+    /// Optimiser steps done, this one included.
+    pub step: u64,
+    /// Epoch (0-based) the step belongs to.
+    pub epoch: u64,
+    /// Learning rate of the step.
+    pub lr: f64,
+    /// Total loss.
+    pub loss: f64,
+    /// Per-pixel class cross-entropy from C4.
+    pub loss_c4: f64,
+    /// Per-pixel class cross-entropy from res5.
+    pub loss_c5: f64,
+    /// L1 of log depth.
+    pub loss_depth: f64,
+    /// Pixel accuracy of the batch (C4 classes).
+    pub train_pixel_acc: f64,
+    /// Wall-clock seconds of the step.
+    pub step_seconds: f64,
+}
+
+/// A stage-0 validation's metrics (on the held-out training houses' views, C4 classes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DenseVal {
+    /// Epochs done (1-based).
+    pub epoch: u64,
+    /// Optimiser steps done.
+    pub step: u64,
+    /// Share of pixels whose class is right.
+    pub pixel_acc: f64,
+    /// Mean IoU over the dense classes present.
+    pub miou: f64,
+    /// Mean IoU over the 8 target categories.
+    pub target_miou: f64,
+    /// Mean absolute error of depth, metres.
+    pub depth_mae_m: f64,
+    /// The score early stopping and the best checkpoint use (`miou`).
+    pub score: f64,
+    /// Whether this validation is the best so far.
+    pub best: bool,
 }
 
 /// A REINFORCE update's metrics.

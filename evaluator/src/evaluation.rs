@@ -56,4 +56,6 @@ pub struct Computed {
     pub scored: Vec<(RowName, Vec<ScoredStep>)>,
     /// The ground truth of the evaluated split.
     pub truth: SplitTruth,
+    /// Per row, the confusion matrix of the categories at the evaluated step (every seed).
+    pub confusions: Vec<(RowName, crate::confusion::Confusion)>,
 }

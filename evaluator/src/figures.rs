@@ -135,7 +135,10 @@ pub fn training_curves(metrics: &Path, out: &Path) -> Result<()> {
                     v.baseline_mask_iou,
                 ],
             )),
-            MetricsLine::PolicyTrain(_) | MetricsLine::PolicyVal(_) => {}
+            MetricsLine::PolicyTrain(_)
+            | MetricsLine::PolicyVal(_)
+            | MetricsLine::DenseTrain(_)
+            | MetricsLine::DenseVal(_) => {}
         }
     }
     let tmp = out.with_extension("tmp.png");
@@ -222,7 +225,10 @@ pub fn policy_curves(metrics: &Path, out: &Path) -> Result<()> {
                 val.push((v.step as f64, v.reward));
                 refs = (v.random_reward, v.shortest_reward);
             }
-            MetricsLine::Train(_) | MetricsLine::Val(_) => {}
+            MetricsLine::Train(_)
+            | MetricsLine::Val(_)
+            | MetricsLine::DenseTrain(_)
+            | MetricsLine::DenseVal(_) => {}
         }
     }
     let tmp = out.with_extension("tmp.png");

@@ -8,6 +8,7 @@
 pub mod bootstrap;
 pub mod browse;
 pub mod card;
+pub mod confusion;
 pub mod dataset_stats;
 pub mod error;
 pub mod evaluation;

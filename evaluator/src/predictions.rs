@@ -58,6 +58,8 @@ pub struct ScoredStep {
     pub path_index: u32,
     /// Step t.
     pub step: u32,
+    /// The most probable category after step t.
+    pub predicted: Category,
     /// The metrics of the prediction after step t.
     pub scores: Scores,
 }
@@ -323,6 +325,7 @@ pub fn score_records(
                 path_kind: r.path_kind,
                 path_index: r.path_index,
                 step: r.step,
+                predicted: p.category,
                 scores: score(&p, &t),
             });
         }

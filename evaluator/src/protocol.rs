@@ -726,6 +726,7 @@ mod tests {
             path_kind: kind,
             path_index: k,
             step: t,
+            predicted: evr_core::categories::Category::Bed,
             scores: s,
         }
     }

@@ -31,6 +31,17 @@ pub fn write_all(dir: &Path, c: &Computed, paths: &PathSet) -> Result<Vec<PathBu
         ("category_table.tex", latex::category_table(e)),
         ("metrics.json", format!("{:#}\n", metrics_json(e))),
         ("metrics.csv", metrics_csv(e)),
+        (
+            "confusion.md",
+            crate::confusion::confusion_md(&c.confusions, e.step),
+        ),
+        (
+            "confusion.json",
+            format!(
+                "{:#}\n",
+                crate::confusion::confusion_json(&c.confusions, e.step)
+            ),
+        ),
     ];
     let mut files = Vec::new();
     for (name, text) in texts {

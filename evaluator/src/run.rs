@@ -269,7 +269,9 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
     // per_seed[k][i]: seed k's scores of row i.
     let seeds = spec.rows.first().map_or(1, |r| r.other_seeds.len() + 1);
     let mut per_seed: Vec<Vec<protocol::RowScores>> = vec![Vec::new(); seeds];
+    let mut confusions = Vec::new();
     for r in &spec.rows {
+        let mut confusion = crate::confusion::Confusion::default();
         for (k, table) in r.tables().enumerate() {
             let records = read_file::<PredictionRecord>(table)?;
             protocol::check_view(r.row, table, &records)?;
@@ -280,6 +282,7 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
             };
             let s = score_records(table, &records, &t)?;
             drop(records);
+            confusion.add(&s, &t, step);
             per_seed[k].push(protocol::row_scores(r.row, table, &s, &t, last_step)?);
             if k == 0 {
                 // The episode-level scores file and the figures keep the first seed's tables.
@@ -287,6 +290,7 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
             }
             truth = Some(t);
         }
+        confusions.push((r.row, confusion));
     }
     let truth = truth.ok_or_else(|| Error::RunFile {
         path: spec.data.clone(),
@@ -327,6 +331,7 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
         evaluation,
         scored,
         truth,
+        confusions,
     })
 }
 

@@ -15,6 +15,7 @@
 //! - [`episode`]: one episode rendered into its shard record (dataset, `evr render`, rollouts).
 //! - [`spawn`]: spawn sampling and the exact quota allocation.
 //! - [`dataset`]: `evr generate`: plans, episodes, shards, manifest.
+//! - [`views`]: `evr views`: stage 0's frames of training houses with dense labels.
 
 pub mod bench;
 #[cfg(feature = "render")]
@@ -30,6 +31,8 @@ pub mod render;
 pub mod scene;
 #[cfg(feature = "render")]
 pub mod spawn;
+#[cfg(feature = "render")]
+pub mod views;
 pub mod viz;
 pub mod world;
 

@@ -15,6 +15,7 @@ pub mod rollout;
 pub mod stats;
 pub mod train;
 pub mod verify;
+pub mod views;
 
 use anyhow::Result;
 use evr_generator::render::{Backend, RendererOptions};

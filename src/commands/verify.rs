@@ -13,8 +13,8 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let s = evr_core::shards::verify::verify_dataset(&a.dir)?;
     println!(
-        "ok: {} files, {} instances, {} episodes, {} frames",
-        s.files, s.instances, s.episodes, s.frames
+        "ok: {} files, {} instances, {} episodes, {} frames, {} views",
+        s.files, s.instances, s.episodes, s.frames, s.views
     );
     Ok(())
 }

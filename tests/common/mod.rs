@@ -98,7 +98,9 @@ pub fn kill_after_train_lines(mut child: Child, metrics: &Path, n: usize) {
             .map(|t| {
                 t.lines()
                     .filter(|l| {
-                        l.contains("\"kind\":\"train\"") || l.contains("\"kind\":\"policy_train\"")
+                        l.contains("\"kind\":\"train\"")
+                            || l.contains("\"kind\":\"policy_train\"")
+                            || l.contains("\"kind\":\"dense_train\"")
                     })
                     .count()
             })

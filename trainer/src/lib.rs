@@ -11,11 +11,15 @@ pub mod model;
 pub mod policy;
 pub mod precision;
 pub mod predict;
+pub mod pretrain;
 pub mod train;
 
 /// A training stage as `evr train --stage` names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum TrainStage {
+    /// The backbone's pretraining on the views' dense labels (the ImageNet stand-in).
+    #[value(name = "0")]
+    Zero,
     /// Perception on passive or shortest paths.
     #[value(name = "1")]
     One,

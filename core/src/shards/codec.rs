@@ -89,6 +89,69 @@ pub fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// Encodes a row-major 8-bit grey plane (the views' class labels) as PNG, losslessly.
+pub fn encode_png_grey8(px: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
+    png_plane(px, w, h, image::ExtendedColorType::L8)
+}
+
+/// Encodes a row-major 16-bit grey plane (the views' depth in millimetres) as PNG, losslessly.
+pub fn encode_png_grey16(px: &[u16], w: u32, h: u32) -> Result<Vec<u8>> {
+    // PNG stores 16-bit samples big-endian; `image` expects native-endian u16s as bytes.
+    let bytes: Vec<u8> = px.iter().flat_map(|v| v.to_ne_bytes()).collect();
+    png_plane(&bytes, w, h, image::ExtendedColorType::L16)
+}
+
+fn png_plane(bytes: &[u8], w: u32, h: u32, colour: image::ExtendedColorType) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    let per = colour.bits_per_pixel() as usize / 8;
+    if bytes.len() != w as usize * h as usize * per || w == 0 || h == 0 {
+        return Err(img_err(
+            "encode",
+            format!(
+                "{} bytes for a {w}×{h} grey plane of {per} byte(s) a pixel",
+                bytes.len()
+            ),
+        ));
+    }
+    let mut out = Vec::new();
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(bytes, w, h, colour)
+        .map_err(|e| img_err("encode", e))?;
+    Ok(out)
+}
+
+fn load_png(bytes: &[u8]) -> Result<image::DynamicImage> {
+    if sniff(bytes) != Some(ImageFormat::Png) {
+        return Err(img_err("decode", "not a PNG"));
+    }
+    image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
+        .map_err(|e| img_err("decode", e))
+}
+
+/// Decodes an 8-bit grey PNG to `(width, height, row-major pixels)`; any other colour type is
+/// an error (a converted image would not hold class indices).
+pub fn decode_png_grey8(bytes: &[u8]) -> Result<(u32, u32, Vec<u8>)> {
+    match load_png(bytes)? {
+        image::DynamicImage::ImageLuma8(g) => Ok((g.width(), g.height(), g.into_raw())),
+        other => Err(img_err(
+            "decode",
+            format!("{:?}, want 8-bit grey", other.color()),
+        )),
+    }
+}
+
+/// Decodes a 16-bit grey PNG to `(width, height, row-major pixels)`.
+pub fn decode_png_grey16(bytes: &[u8]) -> Result<(u32, u32, Vec<u16>)> {
+    match load_png(bytes)? {
+        image::DynamicImage::ImageLuma16(g) => Ok((g.width(), g.height(), g.into_raw())),
+        other => Err(img_err(
+            "decode",
+            format!("{:?}, want 16-bit grey", other.color()),
+        )),
+    }
+}
+
 /// Encodes a frame in the profile's format (`quality` is used for JPEG only).
 pub fn encode_rgb(rgb: &[u8], w: u32, h: u32, format: ImageFormat, quality: u8) -> Result<Vec<u8>> {
     match format {
@@ -277,6 +340,22 @@ pub fn test_pattern(w: u32, h: u32, seed: u64) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grey_planes_round_trip_exactly_and_refuse_other_types() {
+        let (w, h) = (7u32, 5u32);
+        let l: Vec<u8> = (0..35).map(|i| (i * 7 % 20) as u8).collect();
+        let d: Vec<u16> = (0..35).map(|i| (i * 1871) as u16).collect();
+        let lb = encode_png_grey8(&l, w, h).unwrap();
+        let db = encode_png_grey16(&d, w, h).unwrap();
+        assert_eq!(decode_png_grey8(&lb).unwrap(), (w, h, l));
+        assert_eq!(decode_png_grey16(&db).unwrap(), (w, h, d));
+        assert!(decode_png_grey8(&db).is_err());
+        assert!(decode_png_grey16(&lb).is_err());
+        let rgb = encode_png(&[0; 35 * 3], w, h).unwrap();
+        assert!(decode_png_grey8(&rgb).is_err());
+        assert!(encode_png_grey8(&[0; 3], w, h).is_err());
+    }
 
     #[test]
     fn jpeg_round_trip_is_close_and_deterministic() {

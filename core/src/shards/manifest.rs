@@ -54,6 +54,9 @@ pub struct Manifest {
     /// Set on a rollout directory (`evr rollout`): the policy whose active paths it holds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rollout: Option<RolloutInfo>,
+    /// Set on a views directory (`evr views`, stage 0's data): its config and houses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub views: Option<crate::dense::ViewsInfo>,
 }
 
 /// Where a rollout directory's active paths come from.
@@ -80,6 +83,7 @@ impl Manifest {
             profile: profile.clone(),
             files: Vec::new(),
             rollout: None,
+            views: None,
         }
     }
 

@@ -30,8 +30,10 @@ pub const EVR_METADATA_KEY: &str = "evr";
 
 pub mod columns;
 mod predictions;
+mod views;
 pub use crate::bbox::PixelBox;
 pub use predictions::PredictionRecord;
+pub use views::{DensePlanes, ViewRecord};
 
 /// Instance difficulty (spec §4): hard when visibility < `spawn.hard_below`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -208,6 +210,9 @@ pub enum TableKind {
     Episodes,
     /// One row per (episode, step) of a model's predictions (`predictions-*.parquet`).
     Predictions,
+    /// One row per view of a training house with dense labels, stage 0's data
+    /// (`views-*.parquet`).
+    Views,
 }
 
 impl TableKind {
@@ -217,6 +222,7 @@ impl TableKind {
             TableKind::Instances => "instances",
             TableKind::Episodes => "episodes",
             TableKind::Predictions => "predictions",
+            TableKind::Views => "views",
         }
     }
 }

@@ -4,7 +4,9 @@ use super::codec;
 use super::manifest::Manifest;
 use super::read::ShardReader;
 use super::rle::{Ones, Rle};
-use super::schema::{Difficulty, EpisodeRecord, InstanceRecord, PathKind, PixelBox, Table};
+use super::schema::{
+    DensePlanes, Difficulty, EpisodeRecord, InstanceRecord, PathKind, PixelBox, Table, ViewRecord,
+};
 use crate::actions::Action;
 use crate::error::{Error, Result};
 use crate::pose::Pose;
@@ -25,6 +27,12 @@ pub trait Verify: Table {
 impl Verify for InstanceRecord {
     fn check(&self, profile: &Profile) -> std::result::Result<(), String> {
         check_instance(self, profile)
+    }
+}
+
+impl Verify for ViewRecord {
+    fn check(&self, profile: &Profile) -> std::result::Result<(), String> {
+        check_view(self, profile)
     }
 }
 
@@ -313,6 +321,28 @@ pub fn check_episode_against_instance(
     Ok(())
 }
 
+/// A views row: a training-split row whose frame, labels and depth all decode at the camera's
+/// size, every label a dense class.
+pub fn check_view(r: &ViewRecord, p: &Profile) -> std::result::Result<(), String> {
+    if r.split != crate::profile::Split::Train {
+        return Err(format!(
+            "{}: a view of a {} house",
+            r.view_id,
+            r.split.name()
+        ));
+    }
+    let (w, h) = (p.camera.width, p.camera.height);
+    codec::check_decodes(&r.image.bytes, w, h).map_err(|e| format!("{}: image: {e}", r.view_id))?;
+    let planes = DensePlanes::decode(r).map_err(|e| e.to_string())?;
+    if (planes.width, planes.height) != (w, h) {
+        return Err(format!(
+            "{}: labels are {}x{}, the camera {w}x{h}",
+            r.view_id, planes.width, planes.height
+        ));
+    }
+    Ok(())
+}
+
 /// Checks every row of one shard file; returns the row count. Errors name file and row.
 pub fn verify_file<T: Verify>(path: &Path, profile: &Profile) -> Result<u64> {
     let mut reader = ShardReader::<T>::open(path)?;
@@ -339,6 +369,8 @@ pub struct DatasetSummary {
     pub episodes: u64,
     /// Frames over all episodes.
     pub frames: u64,
+    /// Rows of the views table (a views dataset, stage 0's data).
+    pub views: u64,
 }
 
 /// Verifies a dataset directory: the manifest's files (sizes, checksums, versions), every row's
@@ -392,6 +424,7 @@ fn verify_rows(dir: &Path, m: &Manifest) -> Result<DatasetSummary> {
             }
         }
     }
+    s.views = verify_views(dir, m)?;
     let episode_files: Vec<_> = m
         .files
         .iter()
@@ -433,6 +466,63 @@ fn verify_rows(dir: &Path, m: &Manifest) -> Result<DatasetSummary> {
         }
     }
     Ok(s)
+}
+
+/// A views dataset's rows: each valid, each of one of its houses, and every house with exactly
+/// `views_per_house` views (a file missing from the manifest shows here). Returns the rows.
+fn verify_views(dir: &Path, m: &Manifest) -> Result<u64> {
+    let files: Vec<_> = m
+        .files
+        .iter()
+        .filter(|f| f.table == ViewRecord::KIND)
+        .collect();
+    let Some(info) = &m.views else {
+        return match files.first() {
+            Some(f) => Err(Error::shard(
+                dir.join(&f.name),
+                None,
+                "a views table in a dataset.json without `views`",
+            )),
+            None => Ok(0),
+        };
+    };
+    let mut per_house: HashMap<&str, u64> = info.all_houses().map(|h| (h.as_str(), 0)).collect();
+    let mut n = 0;
+    for f in files {
+        let path = dir.join(&f.name);
+        let mut reader = ShardReader::<ViewRecord>::open(&path)?;
+        while let Some(group) = reader.next_group()? {
+            let first = reader.rows_done() - group.len();
+            let checked: Vec<std::result::Result<(), String>> = group
+                .par_iter()
+                .map(|r| check_view(r, &m.profile))
+                .collect();
+            for (k, (rec, c)) in group.iter().zip(checked).enumerate() {
+                let row = Some(first + k);
+                c.map_err(|msg| Error::shard(&path, row, msg))?;
+                let Some(count) = per_house.get_mut(rec.house_id.as_str()) else {
+                    return Err(Error::shard(
+                        &path,
+                        row,
+                        format!("{} is not one of the views' houses", rec.house_id),
+                    ));
+                };
+                *count += 1;
+                n += 1;
+            }
+        }
+    }
+    let want = info.config.views_per_house as u64;
+    let mut houses: Vec<_> = per_house.into_iter().collect();
+    houses.sort();
+    if let Some((h, got)) = houses.into_iter().find(|&(_, got)| got != want) {
+        return Err(Error::shard(
+            dir,
+            None,
+            format!("{h}: {got} views, the config asks {want}"),
+        ));
+    }
+    Ok(n)
 }
 
 /// Checks one episode file's rows (in order: the first bad row is the one named), the rows of

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 /// Arguments of `evr train`.
 #[derive(clap::Args)]
 pub struct Args {
+    /// 0: the backbone's pretraining on a views dataset (--data VIEWS, from `evr views`);
     /// 1: perception on passive or shortest paths; 2: the policy (needs --perception);
     /// 3: perception fine-tuning on active paths.
     #[arg(long, value_enum, default_value = "1")]
@@ -14,7 +15,8 @@ pub struct Args {
     /// Which episodes: passive (frame 0 only), shortest, random or active.
     #[arg(long, value_enum, default_value = "shortest")]
     pub paths: Paths,
-    /// Dataset directory (or, for stage 3, the rollout directory of the train split).
+    /// Dataset directory (stage 0: the views dataset; stage 3: the rollout directory of the
+    /// train split).
     #[arg(long)]
     pub data: Option<PathBuf>,
     /// Directory with the val split (default: --data).
@@ -45,6 +47,10 @@ pub struct Args {
     /// Stage 1: torchvision-named ResNet weights (safetensors) for the backbone.
     #[arg(long)]
     pub weights: Option<PathBuf>,
+    /// Stages 1 and 3 with a frozen trunk (`freeze_at` 4): run it on every epoch's frames
+    /// instead of computing each episode's C4 maps once (to measure what that saves).
+    #[arg(long)]
+    pub no_c4_cache: bool,
     /// Continue the run in this directory from its last checkpoint (all other options come
     /// from its run.json).
     #[arg(long)]

@@ -4,6 +4,7 @@
 use anyhow::Result;
 use evr_core::run::RunDir;
 use evr_trainer::policy::reinforce;
+use evr_trainer::pretrain;
 use evr_trainer::train;
 use std::io::IsTerminal;
 use std::path::Path;
@@ -18,6 +19,9 @@ use options::Options;
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let progress = std::io::stderr().is_terminal();
     if let Some(dir) = &a.resume {
+        if pretrain::is_pretrain_run(dir) {
+            return finish_pretrain(pretrain::resume(dir, progress)?);
+        }
         if reinforce::is_policy_run(dir) {
             return finish_policy(reinforce::resume(dir, progress)?);
         }
@@ -26,6 +30,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
     match a.options(manifests)? {
         Options::Perception(o) => finish(train::train(&o, progress)?),
         Options::Policy(o) => finish_policy(reinforce::train(&o, progress)?),
+        Options::Pretrain(o) => finish_pretrain(pretrain::pretrain(&o, progress)?),
     }
 }
 
@@ -39,6 +44,11 @@ fn finish(report: train::TrainReport) -> Result<()> {
 fn finish_policy(report: reinforce::PolicyTrainReport) -> Result<()> {
     let run = RunDir::at(&report.run_dir);
     evr_evaluator::figures::policy_curves(&run.metrics_file(), &run.curves_file())?;
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
+
+fn finish_pretrain(report: pretrain::PretrainReport) -> Result<()> {
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }

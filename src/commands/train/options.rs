@@ -1,7 +1,9 @@
 //! `evr train`'s flags as the trainer's options: stage 1 and 3 runs or a stage-2 run.
 use super::Args;
 use anyhow::{Result, bail};
+use evr_trainer::TrainStage;
 use evr_trainer::policy::reinforce::PolicyTrainOptions;
+use evr_trainer::pretrain::PretrainOptions;
 use evr_trainer::train::{self, Stage, TrainOptions};
 use std::path::Path;
 
@@ -11,6 +13,8 @@ pub enum Options {
     Perception(TrainOptions),
     /// Stage 2.
     Policy(PolicyTrainOptions),
+    /// Stage 0.
+    Pretrain(PretrainOptions),
 }
 
 impl Args {
@@ -27,6 +31,24 @@ impl Args {
             Some(s) => s,
             None => train::dataset_seed(&data)?,
         };
+        let config = |dir: &str| {
+            self.config
+                .clone()
+                .unwrap_or_else(|| manifests.join(dir).join("ci.json"))
+        };
+        if self.stage == TrainStage::Zero {
+            return Ok(Options::Pretrain(PretrainOptions {
+                views: data,
+                config: config("models"),
+                out,
+                device: self.run.device,
+                threads: self.run.threads,
+                seed,
+                epochs: self.run.epochs,
+                checkpoint_every: self.run.checkpoint_every,
+                stop_after: self.run.stop_after,
+            }));
+        }
         let Some(stage) = Stage::of(self.stage) else {
             let Some(perception) = self.perception.clone() else {
                 bail!("--stage 2 needs --perception RUN (a stage-1 run directory or checkpoint)");
@@ -34,10 +56,7 @@ impl Args {
             let opts = PolicyTrainOptions {
                 perception,
                 data,
-                config: self
-                    .config
-                    .clone()
-                    .unwrap_or_else(|| manifests.join("policies").join("ci.json")),
+                config: config("policies"),
                 out,
                 device: self.run.device,
                 precision: self.run.precision,
@@ -59,10 +78,7 @@ impl Args {
             paths: self.paths,
             val_data: self.val_data.clone().unwrap_or_else(|| data.clone()),
             data,
-            config: self
-                .config
-                .clone()
-                .unwrap_or_else(|| manifests.join("models").join("ci.json")),
+            config: config("models"),
             out,
             from: self.from.clone(),
             weights: self.weights.clone(),
@@ -75,6 +91,7 @@ impl Args {
             val_instances: self.run.val_instances,
             checkpoint_every: self.run.checkpoint_every,
             stop_after: self.run.stop_after,
+            no_c4_cache: self.no_c4_cache,
         };
         Ok(Options::Perception(opts))
     }

@@ -11,7 +11,7 @@ use crate::data::{EpisodeIndex, Loader, LoaderConfig, Paths, View};
 use crate::model::TemporalMaskRcnn;
 use crate::model::config::ModelConfig;
 use crate::train::sgd::Sgd;
-use crate::train::step::accumulate;
+use crate::train::step::{StepInput, accumulate};
 use crate::{Error, Result};
 use evr_core::profile::Split;
 use serde::{Deserialize, Serialize};
@@ -144,7 +144,7 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     let m = micro as i64;
     accumulate(
         &model,
-        &frames,
+        StepInput::Frames(&frames),
         &first.b0.narrow(0, 0, m),
         &first.targets.narrow(0, m),
         micro,
@@ -153,7 +153,13 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     let mut step = || -> Result<f64> {
         let t = Instant::now();
         sgd.zero_grad();
-        accumulate(&model, &frames, &first.b0, &first.targets, micro)?;
+        accumulate(
+            &model,
+            StepInput::Frames(&frames),
+            &first.b0,
+            &first.targets,
+            micro,
+        )?;
         sgd.step(lr);
         sync();
         Ok(t.elapsed().as_secs_f64())

@@ -160,6 +160,10 @@ pub struct TrainingConfig {
     /// perception run (PP, SP, AP) is trained once per seed, so Table 1 can show the spread.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub seeds: usize,
+    /// Stage 0: the backbone's pretraining on the views' dense labels (`evr train --stage 0`;
+    /// `batch` counts views). Absent: the config has no stage 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage0: Option<StageConfig>,
     /// Stage 1: perception on shortest-path (or passive) episodes.
     pub stage1: StageConfig,
     /// Stage 3: fine-tuning on active paths.
@@ -368,10 +372,11 @@ impl ModelConfig {
                 format!("{} not in 1..=100", self.training.seeds),
             );
         }
-        for (name, s) in [
+        let stage0 = self.training.stage0.iter().map(|s| ("training.stage0", s));
+        for (name, s) in stage0.chain([
             ("training.stage1", &self.training.stage1),
             ("training.stage3", &self.training.stage3),
-        ] {
+        ]) {
             if !gt0(s.lr) {
                 return bad(&format!("{name}.lr"), format!("{} must be > 0", s.lr));
             }

@@ -265,6 +265,101 @@ impl TemporalMaskRcnn {
         self.check_frames("frames", frames, 2)?;
         let s = frames.size();
         let (b, steps) = (s[0], s[1]);
+        self.check_targets(b, steps, b0, targets)?;
+        let frames = frames.to_device(self.device);
+        let (h, w) = (self.cfg.input.height, self.cfg.input.width);
+        self.losses_on(b, steps, b0, targets, train, || {
+            // One backbone pass over all B·(T+1) frames (BatchNorm statistics over all of them).
+            let x = backbone::normalize(&frames.reshape([b * steps, 3, h, w]));
+            self.backbone.forward(&x, train)
+        })
+    }
+
+    /// Whether the whole trunk (stem to res4) is frozen (`freeze_at` 4): its C4 maps are then
+    /// a function of the frames alone, which [`TemporalMaskRcnn::trunk_c4`] computes once and
+    /// [`TemporalMaskRcnn::forward_train_c4`] trains on.
+    pub fn trunk_frozen(&self) -> bool {
+        self.cfg.backbone.freeze_at >= 4
+    }
+
+    /// The C4 maps [S,C4,h,w] of one episode's frames [S,3,H,W] (running statistics, no
+    /// gradient): one episode at a time, so a map does not depend on the batch it came in.
+    pub fn trunk_c4(&self, frames: &Tensor) -> Result<Tensor> {
+        self.check_frames("frames", frames, 1)?;
+        let _g = tch::no_grad_guard();
+        let c4 = self.precision.run(self.device, || self.features(frames))?;
+        Ok(c4.to_kind(Kind::Float))
+    }
+
+    /// [`TemporalMaskRcnn::forward_train`] from C4 maps [B,S,C4,h,w] that the frozen trunk
+    /// made ([`TemporalMaskRcnn::trunk_c4`]): the same losses without running it again.
+    pub fn forward_train_c4(
+        &self,
+        c4: &Tensor,
+        b0: &Tensor,
+        targets: &Targets,
+        train: bool,
+    ) -> Result<TrainOutput> {
+        if !self.trunk_frozen() {
+            return Err(Error::Shape(
+                "C4 maps stand in for the trunk only when it is frozen (freeze_at 4)".into(),
+            ));
+        }
+        let s = c4.size();
+        let (h, w) = self.cfg.c4_size();
+        let c = self.backbone.out_channels;
+        if s.len() != 5 || s[2..] != [c, h, w] {
+            return shape_err("c4", c4, &format!("[B,S,{c},{h},{w}]"));
+        }
+        let (b, steps) = (s[0], s[1]);
+        self.check_targets(b, steps, b0, targets)?;
+        let c4 = c4.to_device(self.device);
+        self.losses_on(b, steps, b0, targets, train, || {
+            c4.reshape([b * steps, c, h, w])
+        })
+    }
+
+    /// The losses of B episodes of S steps whose C4 maps [B·S,C4,h,w] `c4` gives (computed
+    /// inside the run's precision).
+    fn losses_on(
+        &self,
+        b: i64,
+        steps: i64,
+        b0: &Tensor,
+        targets: &Targets,
+        train: bool,
+        c4: impl FnOnce() -> Tensor,
+    ) -> Result<TrainOutput> {
+        let first = self.cfg.loss.first_step as i64;
+        let dev = self.device;
+        let b0 = b0.to_device(dev).to_kind(Kind::Float);
+        let amodal = targets.amodal_box.to_device(dev).to_kind(Kind::Float);
+        let class = targets.class.to_device(dev);
+        let mask = targets.mask.to_device(dev).to_kind(Kind::Float);
+        let used = steps - first;
+        // The network in the run's precision; the losses in fp32 whatever it is.
+        let out = self.precision.run(dev, || {
+            let c4 = c4();
+            let cs = c4.size();
+            let fused = self.gru.seq(&c4.view([b, steps, cs[1], cs[2], cs[3]]));
+            let fused =
+                fused
+                    .narrow(1, first, used)
+                    .reshape([b * used, self.gru.hidden, cs[2], cs[3]]);
+            let rep = |t: &Tensor| t.repeat_interleave_self_int(used, 0, None::<i64>);
+            self.heads(&fused, &rep(&b0), &rep(&amodal), train)
+        })??;
+        let out = out.to_float();
+        let deltas = self.coder.encode(&amodal, &b0);
+        let losses = loss::temporal_loss(&out, &class, &deltas, &mask, used, &self.cfg.loss);
+        Ok(TrainOutput {
+            losses,
+            class_logits: out.class_logits.detach().view([b, used, CLASSES]),
+        })
+    }
+
+    /// The shapes and classes of a batch's boxes and targets for `b` episodes of `steps` frames.
+    fn check_targets(&self, b: i64, steps: i64, b0: &Tensor, targets: &Targets) -> Result<()> {
         let first = self.cfg.loss.first_step as i64;
         if steps <= first {
             return Err(Error::Shape(format!(
@@ -284,36 +379,7 @@ impl TemporalMaskRcnn {
         if in_range.all().int64_value(&[]) == 0 {
             return Err(Error::Shape(format!("targets.class outside 0..{CLASSES}")));
         }
-        let dev = self.device;
-        let frames = frames.to_device(dev);
-        let b0 = b0.to_device(dev).to_kind(Kind::Float);
-        let amodal = targets.amodal_box.to_device(dev).to_kind(Kind::Float);
-        let class = targets.class.to_device(dev);
-        let mask = targets.mask.to_device(dev).to_kind(Kind::Float);
-
-        let (h, w) = (self.cfg.input.height, self.cfg.input.width);
-        let used = steps - first;
-        // The network in the run's precision; the losses in fp32 whatever it is.
-        let out = self.precision.run(dev, || {
-            // One backbone pass over all B·(T+1) frames (BatchNorm statistics over all of them).
-            let x = backbone::normalize(&frames.reshape([b * steps, 3, h, w]));
-            let c4 = self.backbone.forward(&x, train);
-            let cs = c4.size();
-            let fused = self.gru.seq(&c4.view([b, steps, cs[1], cs[2], cs[3]]));
-            let fused =
-                fused
-                    .narrow(1, first, used)
-                    .reshape([b * used, self.gru.hidden, cs[2], cs[3]]);
-            let rep = |t: &Tensor| t.repeat_interleave_self_int(used, 0, None::<i64>);
-            self.heads(&fused, &rep(&b0), &rep(&amodal), train)
-        })??;
-        let out = out.to_float();
-        let deltas = self.coder.encode(&amodal, &b0);
-        let losses = loss::temporal_loss(&out, &class, &deltas, &mask, used, &self.cfg.loss);
-        Ok(TrainOutput {
-            losses,
-            class_logits: out.class_logits.detach().view([b, used, CLASSES]),
-        })
+        Ok(())
     }
 
     /// The state before the first frame of `batch` episodes.

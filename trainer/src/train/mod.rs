@@ -7,6 +7,7 @@
 //! the batches is a function of (seed, epoch), the momentum buffers are in the checkpoint, and
 //! nothing else is random.
 
+pub mod c4_cache;
 pub mod checkpoint;
 pub mod early_stop;
 pub mod rmsprop;
@@ -42,11 +43,12 @@ pub enum Stage {
 }
 
 impl Stage {
-    /// The perception stage `--stage` names (None for stage 2, the policy's).
+    /// The perception stage `--stage` names (None for stage 0, the backbone's, and stage 2, the
+    /// policy's).
     pub fn of(stage: crate::TrainStage) -> Option<Stage> {
         match stage {
             crate::TrainStage::One => Some(Stage::One),
-            crate::TrainStage::Two => None,
+            crate::TrainStage::Zero | crate::TrainStage::Two => None,
             crate::TrainStage::Three => Some(Stage::Three),
         }
     }
@@ -100,6 +102,10 @@ pub struct TrainOptions {
     pub checkpoint_every: u64,
     /// Stop (with a checkpoint) after this many optimiser steps in all: a planned interruption.
     pub stop_after: Option<u64>,
+    /// Run a frozen trunk on every epoch's frames instead of keeping its C4 maps
+    /// ([`c4_cache`]; for measuring what the cache saves).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub no_c4_cache: bool,
 }
 
 /// What a run reports at its end (the JSON line of `evr train`).
@@ -217,6 +223,9 @@ struct Perception {
     per_epoch: u64,
     epochs: u64,
     baseline: ValMetrics,
+    /// The frozen trunk's maps of the training episodes (None: the trunk trains, or the
+    /// run's options turned the cache off).
+    cache: Option<c4_cache::C4Cache>,
 }
 
 impl Task for Perception {
@@ -257,19 +266,38 @@ impl Task for Perception {
         let t0 = Instant::now();
         let lr = self.stage.lr_at(pos.step, self.per_epoch);
         let (input, device) = (self.cfg.input, self.device);
-        let frames = |start: usize, n: usize| batch.input_frames_of(start, n, &input, device);
         let micro = self.stage.micro_batch.unwrap_or(self.stage.batch);
         self.sgd.zero_grad();
-        let l = step::accumulate(&self.model, &frames, &batch.b0, &batch.targets, micro).map_err(
-            |e| match e {
-                Error::Diverged { loss, .. } => Error::Diverged {
-                    step: Some(pos.step),
-                    epoch: Some(pos.epoch),
-                    loss,
-                },
-                e => e,
+        let frames = |start: usize, n: usize| batch.input_frames_of(start, n, &input, device);
+        let l = match &mut self.cache {
+            None => step::accumulate(
+                &self.model,
+                step::StepInput::Frames(&frames),
+                &batch.b0,
+                &batch.targets,
+                micro,
+            ),
+            Some(cache) => {
+                // The maps of the whole batch first (the model is only read), then the steps.
+                let c4 = cache.rows(&self.model, &batch, &input, device, 0, batch.len())?;
+                let rows = |start: usize, n: usize| Ok(c4.narrow(0, start as i64, n as i64));
+                step::accumulate(
+                    &self.model,
+                    step::StepInput::C4(&rows),
+                    &batch.b0,
+                    &batch.targets,
+                    micro,
+                )
+            }
+        }
+        .map_err(|e| match e {
+            Error::Diverged { loss, .. } => Error::Diverged {
+                step: Some(pos.step),
+                epoch: Some(pos.epoch),
+                loss,
             },
-        )?;
+            e => e,
+        })?;
         self.sgd.step(lr);
         pos.step += 1;
         pos.batch += 1;
@@ -375,6 +403,7 @@ fn fit(
         (Stage::One, None, None) => {}
     }
     model.freeze(&vs);
+    let model_trunk_frozen = model.trunk_frozen();
     let sgd = Sgd::new(&vs, &stage);
 
     let train = loader_for(opts, Split::Train, paths, &cfg, stage.batch)?;
@@ -414,6 +443,7 @@ fn fit(
         per_epoch,
         epochs,
         baseline,
+        cache: (model_trunk_frozen && !opts.no_c4_cache).then(c4_cache::C4Cache::default),
     };
     let fitted = learner::fit(&mut task, run, resume, &schedule)?;
     Ok(TrainReport {

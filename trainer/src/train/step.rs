@@ -20,13 +20,22 @@ pub struct StepLosses {
     pub acc: f64,
 }
 
+/// What a step's rows are given as: `f(start, n)` returns rows `start..start+n`.
+pub enum StepInput<'a> {
+    /// Frames [n,S,3,H,W], through the whole model.
+    Frames(&'a dyn Fn(usize, usize) -> Result<Tensor>),
+    /// The frozen trunk's C4 maps [n,S,C4,h,w] ([`crate::train::c4_cache`]), through the
+    /// layers after it.
+    C4(&'a dyn Fn(usize, usize) -> Result<Tensor>),
+}
+
 /// Runs forward and backward over `b` episodes in micro-batches of `micro` (the last may be
 /// smaller), adding to the gradients already in the model's variables (the caller zeroes them
-/// before and steps after). `frames(start, n)` gives the input of rows `start..start+n`.
-/// A non-finite loss is an error before anything is backpropagated from it.
+/// before and steps after). A non-finite loss is an error before anything is backpropagated
+/// from it.
 pub fn accumulate(
     model: &TemporalMaskRcnn,
-    frames: &dyn Fn(usize, usize) -> Result<Tensor>,
+    input: StepInput,
     b0: &Tensor,
     targets: &Targets,
     micro: usize,
@@ -49,7 +58,10 @@ pub fn accumulate(
         } else {
             (b0.narrow(0, s, k), targets.narrow(s, k))
         };
-        let out = model.forward_train(&frames(start, n)?, &b0_i, &targets_i, true)?;
+        let out = match &input {
+            StepInput::Frames(f) => model.forward_train(&f(start, n)?, &b0_i, &targets_i, true)?,
+            StepInput::C4(f) => model.forward_train_c4(&f(start, n)?, &b0_i, &targets_i, true)?,
+        };
         let total = out.losses.total.double_value(&[]);
         if !total.is_finite() {
             return Err(Error::Diverged {
@@ -130,7 +142,7 @@ mod tests {
             let vs = nn::VarStore::new(Device::Cpu);
             let model = TemporalMaskRcnn::new(&vs, cfg).unwrap();
             let f = |start: usize, n: usize| Ok(frames.narrow(0, start as i64, n as i64));
-            let l = accumulate(&model, &f, &b0, &targets, micro).unwrap();
+            let l = accumulate(&model, StepInput::Frames(&f), &b0, &targets, micro).unwrap();
             (l, grads(&vs))
         };
         let (whole, g) = run(4, &cfg);

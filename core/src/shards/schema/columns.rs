@@ -1,6 +1,6 @@
 //! One line of meaning per column of the dataset tables, for the dataset card (and any other
 //! reader-facing listing); a test keeps it in step with the Arrow schemas.
-use super::{EpisodeRecord, InstanceRecord, Table};
+use super::{EpisodeRecord, InstanceRecord, Table, ViewRecord};
 
 /// `(column, meaning)` of the `instances` table, in schema order.
 pub const INSTANCE_COLUMNS: &[(&str, &str)] = &[
@@ -109,6 +109,36 @@ pub const EPISODE_COLUMNS: &[(&str, &str)] = &[
     ("visibility", "visibility per frame (T + 1)"),
 ];
 
+/// `(column, meaning)` of the `views` table (stage 0's data), in schema order.
+pub const VIEW_COLUMNS: &[(&str, &str)] = &[
+    (
+        "view_id",
+        "`house-NNNN/vNNNN`: the house and the view's number in it",
+    ),
+    (
+        "split",
+        "always `train`: views are only ever drawn in the benchmark's training houses",
+    ),
+    ("house_id", "`house-NNNN`"),
+    (
+        "pose",
+        "camera pose `{x, z, yaw_deg}` (metres, degrees), looking at one object of the house",
+    ),
+    (
+        "image",
+        "the RGB frame (`{bytes, path}`, the profile's format), camera width × height",
+    ),
+    (
+        "labels",
+        "8-bit grey PNG: each pixel's class — 0 structure or nothing, 1–8 the target \
+         categories in label order, 9–19 the clutter kinds (`DenseClass`)",
+    ),
+    (
+        "depth_mm",
+        "16-bit grey PNG: millimetres along the view axis, 0 where nothing was hit",
+    ),
+];
+
 /// The column list of table `T` (its Arrow field names, in order) paired with the meanings.
 pub fn documented<T: Table>(
     docs: &'static [(&'static str, &'static str)],
@@ -129,6 +159,11 @@ pub fn documented<T: Table>(
 /// The documented columns of the instances table.
 pub fn instance_columns() -> Vec<(String, &'static str)> {
     documented::<InstanceRecord>(INSTANCE_COLUMNS)
+}
+
+/// The documented columns of the views table.
+pub fn view_columns() -> Vec<(String, &'static str)> {
+    documented::<ViewRecord>(VIEW_COLUMNS)
 }
 
 /// The documented columns of the episodes table.
@@ -153,6 +188,7 @@ mod tests {
         let doc = |d: &[(&str, &str)]| d.iter().map(|(n, _)| n.to_string()).collect::<Vec<_>>();
         assert_eq!(doc(INSTANCE_COLUMNS), names::<InstanceRecord>());
         assert_eq!(doc(EPISODE_COLUMNS), names::<EpisodeRecord>());
+        assert_eq!(doc(VIEW_COLUMNS), names::<ViewRecord>());
         assert!(episode_columns().iter().all(|(_, m)| !m.is_empty()));
     }
 }

@@ -1,5 +1,6 @@
 //! The whole benchmark on one profile (`evr reproduce`): generate → verify → statistics →
-//! one graph of jobs — stage 1 (PP, then SP from the same seed's PP), stage 2 (the policy),
+//! stage 0 (the views and the backbone's pretraining, once, when the model config has one:
+//! [`stage0`]) → one graph of jobs — stage 1 (PP, then SP from the same seed's PP), stage 2 (the policy),
 //! rollouts (val, train, test), stage 3 (AP), predictions for Table 1's seven rows and the
 //! control AP/PP* — run side by side where one does not need another's output (on a CPU one
 //! libtorch thread per job on two cores) → evaluation. Every job is skipped when its outputs
@@ -7,7 +8,7 @@
 //! predictions table, a verify marker naming the manifest's hash), so a killed run resumes
 //! where it stopped; an unfinished training run is resumed from its last checkpoint.
 //!
-//! Layout under `OUT` (the dataset directory): `runs/{pp,sp,policy,ap}`, `rollouts/{val,test,
+//! Layout under `OUT` (the dataset directory): `views/`, `runs/{stage0,pp,sp,policy,ap}`, `rollouts/{val,test,
 //! train}`, `predictions/<row>/`, `rows.json` and `results/`. With several training seeds
 //! (`--seeds N`, default the model config's `training.seeds`) the first seed is the manifest's
 //! and keeps these names; seed s of the others trains `runs/{pp,sp,ap}-seed<s>` and predicts
@@ -16,6 +17,8 @@
 //! the perception's training noise). A job's numbers depend on its thread count (libtorch's
 //! reductions split by thread), which is `threads / lanes` (see [`lanes`]), not on the order
 //! or company the jobs run in.
+mod stage0;
+
 use anyhow::{Context, Result};
 use evr_core::profile::Split;
 use evr_core::queue::{Node, run_graph};
@@ -57,7 +60,7 @@ pub struct PipelineOptions {
 }
 
 /// The steps in order, for the progress lines.
-const STEPS: usize = 5;
+const STEPS: usize = 6;
 
 /// Runs step `n` of [`STEPS`], logging its start and how it ended (`f`'s answer: "kept",
 /// "trained", …) with its time.
@@ -163,22 +166,34 @@ pub fn reproduce(
     step(2, "verifying the dataset", || verify(&o.out))?;
     step(3, "dataset card and statistics", || card(&o.out))?;
     let cfg = ModelConfig::load(o.model_config())?;
-    let run = Run {
-        o,
-        seeds: Seeds {
-            first: Manifest::load_dir(&o.out)?.seed,
-            n: o.seeds.unwrap_or(cfg.training.seeds).max(1),
-        },
-        warm_start: cfg.training.warm_start,
-        lanes: lanes(o),
+    let seeds = Seeds {
+        first: Manifest::load_dir(&o.out)?.seed,
+        n: o.seeds.unwrap_or(cfg.training.seeds).max(1),
     };
+    let mut backbone = None;
     step(
         4,
+        "stage 0: the views and the backbone's pretraining",
+        || {
+            let (file, how) = stage0::stage0(o, &cfg, &seeds)?;
+            backbone = file;
+            Ok(how)
+        },
+    )?;
+    let run = Run {
+        o,
+        seeds,
+        warm_start: cfg.training.warm_start,
+        lanes: lanes(o),
+        backbone,
+    };
+    step(
+        5,
         "training (PP, SP, the policy, AP), rollouts and predictions",
         || run.jobs(),
     )?;
     let mut results = PathBuf::new();
-    step(5, "evaluation: Table 1, intervals, figures", || {
+    step(6, "evaluation: Table 1, intervals, figures", || {
         let r = evr_evaluator::evaluate_run(&evr_evaluator::EvalOptions {
             run: o.out.clone(),
             step: None,
@@ -238,12 +253,14 @@ fn card(data: &Path) -> Result<String> {
     Ok("written".into())
 }
 
-/// Step 4 of one pipeline: its options, training seeds, SP's start and how many jobs run at once.
+/// Step 5 of one pipeline: its options, training seeds, SP's start, how many jobs run at
+/// once and stage 0's trunk (where stage 1 starts, if there is one).
 struct Run<'a> {
     o: &'a PipelineOptions,
     seeds: Seeds,
     warm_start: WarmStart,
     lanes: usize,
+    backbone: Option<PathBuf>,
 }
 
 /// One job of step 4.
@@ -328,7 +345,7 @@ impl Run<'_> {
             add(&mut nodes, Job::Predict(Box::new(p), row), after);
         }
         tracing::info!(
-            "[4/{STEPS}] {} jobs, {} at a time with {} thread(s) each",
+            "[5/{STEPS}] {} jobs, {} at a time with {} thread(s) each",
             nodes.len(),
             self.lanes,
             self.threads()
@@ -336,11 +353,11 @@ impl Run<'_> {
         // Every job sets its own thread's libtorch thread count from its options' `threads`.
         let results = run_graph(&nodes, self.lanes, |job| {
             let label = self.label(job);
-            tracing::info!("[4/{STEPS}] {label}");
+            tracing::info!("[5/{STEPS}] {label}");
             let started = Instant::now();
             let how = self.job(job).with_context(|| format!("step 4, {label}"))?;
             tracing::info!(
-                "[4/{STEPS}] {label}: {how} in {:.1} s",
+                "[5/{STEPS}] {label}: {how} in {:.1} s",
                 started.elapsed().as_secs_f64()
             );
             Ok::<_, anyhow::Error>(how)
@@ -384,9 +401,9 @@ impl Run<'_> {
         }
     }
 
-    /// Trains (or resumes, or keeps) the perception run of seed `k`. SP starts where the
-    /// config says: from scratch, or from the same seed's PP model (the stand-in for the
-    /// paper's ImageNet start that both rows share); AP from the seed's SP.
+    /// Trains (or resumes, or keeps) the perception run of seed `k`. PP starts from stage 0's
+    /// trunk (if any, else from random weights); SP where the config says: from the same
+    /// seed's PP model, or from where PP starts; AP from the seed's SP.
     fn perception(&self, run: TrainRun, k: usize) -> Result<String> {
         let (o, data) = (self.o, &self.o.out);
         let (stage, train_dir, val_dir, from) = match run {
@@ -411,8 +428,12 @@ impl Run<'_> {
             val_data: val_dir,
             config: o.model_config(),
             out: o.seed_run(run, &self.seeds, k),
+            weights: if run == TrainRun::Ap || from.is_some() {
+                None
+            } else {
+                self.backbone.clone()
+            },
             from,
-            weights: None,
             device: o.device,
             precision: o.precision,
             threads: self.threads(),
@@ -422,6 +443,7 @@ impl Run<'_> {
             val_instances: None,
             checkpoint_every: 25,
             stop_after: None,
+            no_c4_cache: false,
         })?
         .into())
     }
