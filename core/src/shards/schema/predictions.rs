@@ -1,6 +1,22 @@
 //! Table `predictions`: what a perception model says about the first frame's target after
 //! each step of an episode — the trainer's output and the evaluator's only input from it.
-use super::*;
+use super::decode::{
+    BoxCol, DecodeError, RleCol, check_schema, child, col, derr, list_range, p_at, parse_split,
+    s_at, slice,
+};
+use super::encode::{batch, boxes_array, list_array, rles_array, strings};
+use super::fields::{box_type, f, list_of, rle_fields};
+use super::{PathKind, PixelBox, Table, TableKind};
+use crate::categories::Category;
+use crate::error::Result;
+use crate::profile::Split;
+use crate::shards::rle::Rle;
+use arrow_array::{
+    ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, ListArray, RecordBatch, StringArray,
+    StructArray, UInt32Array,
+};
+use arrow_schema::{DataType, Schema, SchemaRef};
+use std::sync::{Arc, OnceLock};
 
 /// One prediction: instance × path × step.
 #[derive(Debug, Clone, PartialEq)]

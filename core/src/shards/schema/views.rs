@@ -3,9 +3,20 @@
 //! frame at the profile's camera (no border), the semantic class of every pixel
 //! ([`crate::categories::DenseClass`]) and the metric depth, both as lossless PNGs, so every
 //! image library (and `datasets`' `Image` feature) reads them.
-use super::*;
+use super::decode::{
+    DecodeError, PoseCols, check_schema, child, child_nullable, col, derr, field, parse_split, s_at,
+};
+use super::encode::{arrow_err, batch, poses_array, strings};
+use super::fields::{f, image_fields, pose_fields};
+use super::{FrameImage, Table, TableKind};
 use crate::categories::DenseClass;
+use crate::error::{Error, Result};
+use crate::pose::Pose;
+use crate::profile::Split;
 use crate::shards::codec;
+use arrow_array::{Array, ArrayRef, BinaryArray, RecordBatch, StringArray, StructArray};
+use arrow_schema::{DataType, Schema, SchemaRef};
+use std::sync::{Arc, OnceLock};
 
 /// One view of a house: a frame with its per-pixel labels.
 #[derive(Debug, Clone, PartialEq)]
