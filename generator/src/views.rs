@@ -2,14 +2,15 @@
 //! semantic class and the depth of every pixel (table `views`, `docs/dataset-format.md`), in a
 //! dataset folder of their own. Each view looks at one object of the house (a target category
 //! with the config's `target_share`, else clutter) from a free floor pose within
-//! `distance_m`, up to `yaw_jitter_deg` off centre, at the profile's camera, so the frames
+//! `distance_m`, up to `yaw_jitter_deg` off centre, that shows it on at least half a percent of
+//! the frame (else another draw), at the profile's camera, so the frames
 //! resemble the benchmark's first frames without being any of them. Every draw flows from
 //! `(profile seed, "views/<house>")`: the same inputs give the same bytes.
 use crate::dataset::RendererPool;
 use crate::house::build_scene;
 use crate::nav::sample_pose_near;
-use crate::render::{Frame, Renderer, RendererOptions};
-use crate::scene::ID_NONE;
+use crate::render::{Frame, GpuScene, Renderer, RendererOptions};
+use crate::scene::{ID_NONE, object_id};
 use crate::world::World;
 use crate::{Error, Result};
 use evr_core::categories::{DenseClass, Kind};
@@ -53,6 +54,8 @@ pub struct ViewsReport {
 
 /// Attempts to find a free pose looking at some object before a view is given up.
 const POSE_TRIES: usize = 64;
+/// A view must show its object on at least this share of its pixels.
+const MIN_OBJECT_SHARE: f64 = 0.005;
 
 /// Renders (or keeps) the views dataset of `p` with `cfg` in `opts.out`.
 pub fn generate_views(
@@ -157,20 +160,43 @@ fn house_views(
     let mut rng = Rng::derived(p.seed, &format!("views/{id}"), 0);
     let mut out = Vec::with_capacity(cfg.views_per_house);
     for k in 0..cfg.views_per_house {
-        let pose = draw_pose(&world, cfg, &mut rng).ok_or_else(|| {
+        let (pose, frame) = draw_view(p, &world, cfg, r, &gs, &mut rng)?.ok_or_else(|| {
             Error::Render(format!(
-                "{id}: no free pose looks at any object ({POSE_TRIES} tries)"
+                "{id}: no free pose sees any object ({POSE_TRIES} tries)"
             ))
         })?;
-        let frame = r.render(&gs, &p.camera, &pose, None)?;
         out.push(view_record(p, &world, id, k, pose, &frame)?);
         progress.inc(1);
     }
     Ok(out)
 }
 
-/// A free pose looking at an object of the house (a target with `target_share`).
-fn draw_pose(world: &World, cfg: &ViewsConfig, rng: &mut Rng) -> Option<Pose> {
+/// Draws poses until one shows the object it looks at on at least [`MIN_OBJECT_SHARE`] of
+/// the frame (a wall may stand between a free pose and its object); the pose and its frame.
+fn draw_view(
+    p: &Profile,
+    world: &World,
+    cfg: &ViewsConfig,
+    r: &mut Renderer,
+    gs: &GpuScene,
+    rng: &mut Rng,
+) -> Result<Option<(Pose, Frame)>> {
+    for _ in 0..POSE_TRIES {
+        let Some((pose, object)) = draw_pose(world, cfg, rng) else {
+            return Ok(None);
+        };
+        let frame = r.render(gs, &p.camera, &pose, None)?;
+        let seen = frame.ids.iter().filter(|&&i| i == object).count();
+        if seen as f64 >= MIN_OBJECT_SHARE * frame.ids.len() as f64 {
+            return Ok(Some((pose, frame)));
+        }
+    }
+    Ok(None)
+}
+
+/// A free pose looking at an object of the house (a target with `target_share`), and that
+/// object's instance id.
+fn draw_pose(world: &World, cfg: &ViewsConfig, rng: &mut Rng) -> Option<(Pose, u32)> {
     let objects = &world.house.objects;
     let (targets, clutter): (Vec<_>, Vec<_>) = objects
         .iter()
@@ -186,15 +212,9 @@ fn draw_pose(world: &World, cfg: &ViewsConfig, rng: &mut Rng) -> Option<Pose> {
         };
         let o = rng.pick(from);
         let centre = (o.center[0], o.center[1]);
-        if let Some(pose) = sample_pose_near(
-            &world.grid,
-            rng,
-            centre,
-            (lo, hi),
-            (0.0, cfg.yaw_jitter_deg),
-            8,
-        ) {
-            return Some(pose);
+        let jitter = (0.0, cfg.yaw_jitter_deg);
+        if let Some(pose) = sample_pose_near(&world.grid, rng, centre, (lo, hi), jitter, 8) {
+            return Some((pose, object_id(o.index)));
         }
     }
     None

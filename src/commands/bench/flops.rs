@@ -31,7 +31,12 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let default = |dir: &str| manifests.join(dir).join(format!("{}.json", profile.name));
     let model = ModelConfig::load(a.config.unwrap_or_else(|| default("models")))?;
     let policy = PolicyConfig::load(a.policy.unwrap_or_else(|| default("policies")))?;
-    let p = project(&model, &policy, &profile, a.tflops);
+    let views_file = evr_core::dense::ViewsConfig::path(manifests, &profile.name);
+    let views = views_file
+        .is_file()
+        .then(|| evr_core::dense::ViewsConfig::load(&views_file))
+        .transpose()?;
+    let p = project(&model, &policy, &profile, views.as_ref(), a.tflops);
     for s in &p.steps {
         tracing::info!("{:<30} {:>10.1} PFLOP {:>8.2} h", s.step, s.pflop, s.hours);
     }

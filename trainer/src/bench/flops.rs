@@ -5,8 +5,10 @@
 //! frames, rollouts) and data loading are not in it.
 use crate::model::CLASSES;
 use crate::model::config::ModelConfig;
-use crate::model::flops::{FrameMacs, frame_macs};
+use crate::model::flops::{FrameMacs, frame_macs, stage0_frame_macs};
 use crate::policy::config::PolicyConfig;
+use evr_core::categories::DenseClass;
+use evr_core::dense::ViewsConfig;
 use evr_core::profile::{Profile, Split};
 use serde::Serialize;
 
@@ -54,11 +56,13 @@ pub struct Projection {
 }
 
 /// Projects `evr reproduce` of `profile` with `model` and `policy` (one seed, every training
-/// run its maximum epochs) at `tflops` sustained.
+/// run its maximum epochs) at `tflops` sustained; with `views` (and the model's
+/// `training.stage0`), stage 0 first, on its own network's per-view cost.
 pub fn project(
     model: &ModelConfig,
     policy: &PolicyConfig,
     profile: &Profile,
+    views: Option<&ViewsConfig>,
     tflops: f64,
 ) -> Projection {
     let frame = frame_macs(model, CLASSES);
@@ -98,18 +102,36 @@ pub fn project(
         // Eight tables: seven of one episode per test instance, SP/RP of `random` each.
         ("predictions (8 tables)", (0.0, (7.0 + random) * test * t1)),
     ];
-    let steps: Vec<StepWork> = work
-        .iter()
-        .map(|&(step, (train_frames, forward_frames))| {
-            let pflop = (TRAIN_FACTOR * train_frames + forward_frames) * gflop / 1e6;
-            StepWork {
-                step: step.into(),
-                train_frames,
-                forward_frames,
-                pflop,
-                hours: pflop * 1e15 / (tflops * 1e12) / 3600.0,
-            }
-        })
+    let step_work = |step: &str, train_frames: f64, forward_frames: f64, gflop: f64| {
+        let pflop = (TRAIN_FACTOR * train_frames + forward_frames) * gflop / 1e6;
+        StepWork {
+            step: step.into(),
+            train_frames,
+            forward_frames,
+            pflop,
+            hours: pflop * 1e15 / (tflops * 1e12) / 3600.0,
+        }
+    };
+    let stage0 = views.zip(model.training.stage0.as_ref()).map(|(v, s0)| {
+        let houses = profile.split(Split::Train).houses;
+        let holdout = v.holdout_houses.min(houses) as f64;
+        let per = v.views_per_house as f64;
+        let e0 = s0.epochs as f64;
+        let gflop0 = 2.0 * stage0_frame_macs(model, DenseClass::COUNT as i64) / 1e9;
+        let fit = (houses as f64 - holdout) * per;
+        step_work(
+            "stage 0, the backbone (views)",
+            fit * e0,
+            holdout * per * e0,
+            gflop0,
+        )
+    });
+    let steps: Vec<StepWork> = stage0
+        .into_iter()
+        .chain(
+            work.iter()
+                .map(|&(step, (tr, fw))| step_work(step, tr, fw, gflop)),
+        )
         .collect();
     Projection {
         config: model.name.clone(),
@@ -146,7 +168,7 @@ mod tests {
         let model = ModelConfig::load(root.join("manifests/models/paper.json")).unwrap();
         let policy = PolicyConfig::load(root.join("manifests/policies/paper.json")).unwrap();
         let profile = Profile::resolve("paper", &root.join("manifests")).unwrap();
-        let p = project(&model, &policy, &profile, 100.0);
+        let p = project(&model, &policy, &profile, None, 100.0);
         assert_eq!(p.steps.len(), 6);
         // SP: 8,940 train instances × 11 frames × 12 epochs, three forward frames each.
         let sp = &p.steps[1];
@@ -158,7 +180,26 @@ mod tests {
         assert!((sp.pflop - want).abs() < 1e-9 * want);
         let sum: f64 = p.steps.iter().map(|s| s.hours).sum();
         assert!((p.hours - sum).abs() < 1e-9);
-        let twice = project(&model, &policy, &profile, 200.0);
+        let twice = project(&model, &policy, &profile, None, 200.0);
         assert!((twice.hours * 2.0 - p.hours).abs() < 1e-9 * p.hours);
+    }
+
+    #[test]
+    fn stage0_is_counted_first_with_its_views_and_epochs() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let model = ModelConfig::load(root.join("manifests/models/ci.json")).unwrap();
+        let policy = PolicyConfig::load(root.join("manifests/policies/ci.json")).unwrap();
+        let profile = Profile::resolve("ci", &root.join("manifests")).unwrap();
+        let views = ViewsConfig::load(&root.join("manifests/views/ci.json")).unwrap();
+        let p = project(&model, &policy, &profile, Some(&views), 100.0);
+        assert_eq!(p.steps.len(), 7);
+        let s0 = &p.steps[0];
+        assert!(s0.step.starts_with("stage 0"));
+        let e0 = model.training.stage0.as_ref().unwrap().epochs as f64;
+        let fit = (40 - views.holdout_houses) as f64 * views.views_per_house as f64;
+        assert_eq!(s0.train_frames, fit * e0);
+        assert!(s0.pflop > 0.0);
+        let without = project(&model, &policy, &profile, None, 100.0);
+        assert!((p.hours - without.hours - s0.hours).abs() < 1e-9 * p.hours);
     }
 }

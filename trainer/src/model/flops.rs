@@ -99,6 +99,21 @@ pub fn res5(cfg: &ModelConfig, in_c: i64, side: i64) -> f64 {
     .0
 }
 
+/// One view's forward MACs through stage 0's network ([`crate::pretrain::net`]): the trunk,
+/// res5 on the whole C4 map when its widths fit, and the 1×1 dense predictors of `classes`
+/// classes (and depth).
+pub fn stage0_frame_macs(cfg: &ModelConfig, classes: i64) -> f64 {
+    let (trunk, c4) = backbone_c4(cfg, (cfg.input.height, cfg.input.width));
+    let c = cfg.c4_channels();
+    let mut macs = trunk + conv(c, classes + 1, 1, c4);
+    if cfg.gru.hidden == c {
+        let planes = cfg.base_channels() * 8;
+        let (m, c5, hw) = stage(c, planes, cfg.blocks()[3], 2, cfg.bottleneck(), c4);
+        macs += m + conv(c5, classes, 1, hw);
+    }
+    macs
+}
+
 /// One frame's forward MACs through the model with `classes` output classes.
 pub fn frame_macs(cfg: &ModelConfig, classes: i64) -> FrameMacs {
     let (backbone, c4) = backbone_c4(cfg, (cfg.input.height, cfg.input.width));

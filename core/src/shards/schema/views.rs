@@ -250,7 +250,7 @@ mod tests {
         let p = DensePlanes::decode(&rows[2]).unwrap();
         assert_eq!((p.width, p.height), (5, 3));
         assert_eq!(p.depth_mm[14], 14_002);
-        assert_eq!(p.labels[DenseClass::COUNT], 0);
+        assert_eq!((p.labels[0], p.labels[14]), (0, 14));
     }
 
     #[test]
