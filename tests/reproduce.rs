@@ -133,6 +133,16 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         "{tex}"
     );
 
+    // Stage 0 ran once: its views and trunk, where every seed's PP started.
+    assert!(out.join("views/dataset.json").is_file());
+    let backbone = out.join("runs/stage0/backbone.safetensors");
+    assert!(backbone.is_file());
+    for pp in ["runs/pp/run.json", "runs/pp-seed2020/run.json"] {
+        let run: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(pp)).unwrap()).unwrap();
+        assert_eq!(run["weights"].as_str(), backbone.to_str(), "{pp}: {run}");
+    }
+
     // A second run finds everything done.
     let o = evr().args(args).output().unwrap();
     assert!(o.status.success());
@@ -140,18 +150,19 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     for (k, word) in [
         (2, "already verified"),
         (3, "kept"),
-        (4, "0 of 10 jobs ran; 0 of 16 predicted"),
+        (4, "views kept, the backbone kept"),
+        (5, "0 of 10 jobs ran; 0 of 16 predicted"),
     ] {
-        let tag = format!("[{k}/5]");
+        let tag = format!("[{k}/6]");
         assert!(
             log.lines().any(|l| l.contains(&tag) && l.contains(word)),
             "step {k} not skipped:\n{log}"
         );
     }
-    // Step 4's jobs: two seeds' PP, SP and AP, the policy and three rollouts, each kept.
+    // Step 5's jobs: two seeds' PP, SP and AP, the policy and three rollouts, each kept.
     let jobs: Vec<&str> = log
         .lines()
-        .filter(|l| l.contains("[4/5] ") && l.contains(": kept in "))
+        .filter(|l| l.contains("[5/6] ") && l.contains(": kept in "))
         .collect();
     assert_eq!(jobs.len(), 10, "{log}");
     for job in [

@@ -58,4 +58,7 @@ pub struct Computed {
     pub truth: SplitTruth,
     /// Per row, the confusion matrix of the categories at the evaluated step (every seed).
     pub confusions: Vec<(RowName, crate::confusion::Confusion)>,
+    /// The copy baselines on the evaluated split (None without training instances to take
+    /// the most frequent class from).
+    pub baselines: Option<crate::baselines::CopyBaselines>,
 }

@@ -5,6 +5,7 @@
 //! `metrics`) → `protocol` (instances, groups, rows, bootstrap intervals, paired differences)
 //! → `latex` and `results` (the files); `run` reads `rows.json` and drives it (`evr eval`).
 
+pub mod baselines;
 pub mod bootstrap;
 pub mod browse;
 pub mod card;

@@ -58,8 +58,16 @@ pub fn write_all(dir: &Path, c: &Computed, paths: &PathSet) -> Result<Vec<PathBu
     for f in &figures {
         files.extend(f.drawn.iter().flatten().cloned());
     }
+    let mut report = report_md(e, &figures);
+    if let Some(b) = &c.baselines {
+        let path = dir.join("baselines.json");
+        write_atomic(&path, format!("{:#}\n", b.to_json()).as_bytes())?;
+        files.push(path);
+        report.push_str("\n## Copy baselines\n\n");
+        report.push_str(&b.to_markdown());
+    }
     let path = dir.join("report.md");
-    write_atomic(&path, report_md(e, &figures).as_bytes())?;
+    write_atomic(&path, report.as_bytes())?;
     files.push(path);
     Ok(files)
 }

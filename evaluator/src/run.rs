@@ -7,6 +7,7 @@ use crate::evaluation::{Computed, Evaluation};
 use crate::paper_figures::{PathSet, load_trajectories};
 use crate::predictions::{SplitTruth, load_truth, score_records};
 use crate::protocol::{self, DEFAULT_PAIRS, RowName};
+use evr_core::categories::Category;
 use evr_core::profile::Split;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{MANIFEST_FILE, Manifest, PathKind, PredictionRecord, read_file};
@@ -327,12 +328,29 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
         controls: protocol::controls(&row_scores, step, &spec.bootstrap),
         seeds: crate::seeds::spread(&per_seed, step),
     };
+    let baselines = majority_class(&manifest, &spec.data)?
+        .map(|c| crate::baselines::copy_baselines(&truth, c))
+        .transpose()?;
     Ok(Computed {
         evaluation,
         scored,
         truth,
         confusions,
+        baselines,
     })
+}
+
+/// The most frequent category of the dataset's training instances (the lowest label on a
+/// tie, as the trainer's copy baseline), None without any.
+fn majority_class(manifest: &Manifest, dir: &Path) -> Result<Option<Category>> {
+    let mut counts = [0usize; Category::COUNT];
+    for r in manifest.read_instances(dir, Split::Train)? {
+        counts[r.category.index()] += 1;
+    }
+    Ok((0..Category::COUNT)
+        .filter(|&c| counts[c] > 0)
+        .max_by_key(|&c| (counts[c], usize::MAX - c))
+        .and_then(Category::from_index))
 }
 
 /// What `evr eval` asks for.
