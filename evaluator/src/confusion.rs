@@ -19,10 +19,20 @@ pub struct Confusion {
 }
 
 impl Confusion {
-    /// Adds the episodes of `scored` at `step` (instances missing from `truth` are skipped:
-    /// scoring has already refused them).
+    /// Adds the episodes of `scored` at `step`: each episode's last prediction at or before
+    /// it (a passive row predicts at step 0 only, and that prediction stands at every step, as
+    /// in Table 1). Instances missing from `truth` are skipped: scoring has refused them.
     pub fn add(&mut self, scored: &[ScoredStep], truth: &SplitTruth, step: u32) {
-        for s in scored.iter().filter(|s| s.step == step) {
+        let mut last: std::collections::BTreeMap<(&str, &str, u32), &ScoredStep> =
+            Default::default();
+        for s in scored.iter().filter(|s| s.step <= step) {
+            let key = (s.instance_id.as_str(), s.path_kind.name(), s.path_index);
+            let e = last.entry(key).or_insert(s);
+            if s.step > e.step {
+                *e = s;
+            }
+        }
+        for s in last.into_values() {
             let Some(t) = truth.instances.get(&s.instance_id) else {
                 continue;
             };
@@ -169,9 +179,9 @@ mod tests {
         let mut m = Confusion::default();
         m.add(
             &[
-                scored(0, 10, Bed),
+                scored(0, 0, Bed), // a passive row: its step-0 answer stands at step 10
+                scored(1, 3, Sofa), // an earlier step of an episode that goes on: not counted
                 scored(1, 10, Bed),
-                scored(1, 3, Sofa), // another step: not counted
             ],
             &t,
             10,
