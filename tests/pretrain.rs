@@ -99,6 +99,23 @@ fn views_come_from_training_houses_only_and_hold_their_labels() {
     }
     assert!(seen_target, "no target category in any view");
     ok(&["verify", s(dir)]);
+    // Its card loads with Hugging Face `datasets` and names only the training houses.
+    let o = python()
+        .arg("tests/python/load_views.py")
+        .arg(dir)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let got: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    assert_eq!(got["rows"], 48);
+    for h in got["houses"].as_array().unwrap() {
+        assert!(train.iter().any(|t| t == h), "{h}");
+    }
 }
 
 #[test]

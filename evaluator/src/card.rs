@@ -16,6 +16,8 @@ use evr_core::shards::schema::{EpisodeRecord, InstanceRecord, hf_yaml_features};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+mod views;
+
 /// File name of the card inside the dataset directory.
 pub const CARD_FILE: &str = "README.md";
 /// Folder (inside the dataset directory) of the statistics the card shows.
@@ -351,8 +353,15 @@ m = mask_util.decode(rle)   # canvas-sized uint8 array
 
 "#;
 
-/// Writes the card (`README.md`) and the statistics it shows (`stats/`) into `dir`.
+/// Writes the card (`README.md`) and the statistics it shows (`stats/`) into `dir` (a views
+/// dataset's card has no statistics: it holds no instances).
 pub fn write(dir: &Path) -> Result<PathBuf> {
+    let m = Manifest::load_dir(dir)?;
+    if let Some(info) = &m.views {
+        let path = dir.join(CARD_FILE);
+        evr_core::error::write_atomic(&path, views::card(&m, info).as_bytes())?;
+        return Ok(path);
+    }
     let (text, stats) = card(dir)?;
     dataset_stats::write_report(&stats, &dir.join(STATS_DIR))?;
     let path = dir.join(CARD_FILE);

@@ -179,7 +179,7 @@ mod tests {
         let mut m = Confusion::default();
         m.add(
             &[
-                scored(0, 0, Bed), // a passive row: its step-0 answer stands at step 10
+                scored(0, 0, Bed),  // a passive row: its step-0 answer stands at step 10
                 scored(1, 3, Sofa), // an earlier step of an episode that goes on: not counted
                 scored(1, 10, Bed),
             ],

@@ -65,6 +65,7 @@ pub fn render_views(a: &Args, manifests: &Path) -> Result<ViewsReport> {
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
     let r = render_views(&a, manifests)?;
+    evr_evaluator::card::write(&a.out)?;
     println!("{}", serde_json::to_string(&r)?);
     Ok(())
 }

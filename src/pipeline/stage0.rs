@@ -39,6 +39,9 @@ pub fn stage0(
         &crate::progress::Bars::default(),
     )
     .context("stage 0, the views")?;
+    if !v.kept {
+        evr_evaluator::card::write(&views).context("stage 0, the views' card")?;
+    }
     let out = o.run("stage0");
     let run = RunDir::at(&out);
     let how = if run.is_finished() {

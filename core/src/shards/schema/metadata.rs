@@ -17,6 +17,7 @@ fn hf_feature(name: &str, dt: &DataType) -> String {
         return r#"{"feature": {"_type": "Image"}, "_type": "Sequence"}"#.to_string();
     }
     match dt {
+        DataType::Struct(fs) if is_image(fs) => r#"{"_type": "Image"}"#.to_string(),
         DataType::Utf8 => value("string"),
         DataType::Binary => value("binary"),
         DataType::Boolean => value("bool"),
@@ -40,6 +41,16 @@ fn hf_feature(name: &str, dt: &DataType) -> String {
         ),
         other => value(&other.to_string().to_lowercase()),
     }
+}
+
+// Whether a struct is one encoded image in the `Image` layout `struct<bytes, path>` (the
+// views' image, labels and depth; the episodes' `frames` hold a list of them).
+fn is_image(fs: &Fields) -> bool {
+    fs.len() == 2
+        && fs[0].name() == "bytes"
+        && *fs[0].data_type() == DataType::Binary
+        && fs[1].name() == "path"
+        && *fs[1].data_type() == DataType::Utf8
 }
 
 // The features of a struct's fields (or a table's columns) as a JSON object, in field order.
@@ -109,6 +120,9 @@ fn yaml_field(name: &str, dt: &DataType) -> Vec<String> {
 fn yaml_body(name: &str, dt: &DataType) -> Vec<String> {
     if name == "frames" {
         return vec!["list: image".into()];
+    }
+    if matches!(dt, DataType::Struct(fs) if is_image(fs)) {
+        return vec!["dtype: image".into()];
     }
     if let Some(d) = yaml_dtype(dt) {
         return vec![format!("dtype: {d}")];
