@@ -104,11 +104,26 @@ fn main() {
         Command::Reproduce(a) => commands::reproduce::run(a, &manifests),
     };
     if let Err(e) = result {
-        // One line naming the cause chain, non-zero exit.
-        let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
-        eprintln!("error: {}", chain.join(": "));
+        eprintln!("error: {}", one_line(&e));
         std::process::exit(1);
     }
+}
+
+/// The cause chain on one line; a cause whose text its error already shows (thiserror's
+/// `{path}: {source}`) is not repeated.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
 }
 
 /// The Vulkan loader and Mesa complain (`XDG_RUNTIME_DIR is invalid or not set`) on headless

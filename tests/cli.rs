@@ -51,6 +51,46 @@ fn bad_input_is_one_line_and_nonzero() {
         let lines: Vec<&str> = e.lines().filter(|l| l.starts_with("error")).collect();
         assert_eq!(lines.len(), 1, "{args:?}: one error line, got {e}");
     }
+    // An OS error names its cause once; a worker count out of range is refused before
+    // anything starts (100,000 threads never did), with the range.
+    let o = run(&["verify", "/nonexistent-evr-dataset"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(e.matches("No such file or directory").count(), 1, "{e}");
+    let out = scratch("many-workers");
+    let o = run(&[
+        "generate",
+        "--profile",
+        "fixture",
+        "--out",
+        out.join("d").to_str().unwrap(),
+        "--workers",
+        "100000",
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("1..=256"), "{e}");
+    assert!(!out.join("d").exists(), "nothing made");
+    // A device that cannot start leaves no run behind, so the plain rerun is not refused.
+    if !tch::Cuda::is_available() {
+        let runs = scratch("cuda-run");
+        let r = runs.join("r");
+        let args = [
+            "train",
+            "--stage",
+            "1",
+            "--data",
+            "/nonexistent-evr-dataset",
+            "--seed",
+            "1",
+            "--out",
+            r.to_str().unwrap(),
+            "--device",
+            "cuda",
+        ];
+        let o = run(&args);
+        assert!(!o.status.success());
+        assert!(!r.join("run.json").exists(), "a failed start left run.json");
+    }
     // A malformed profile names the file and field.
     let d = scratch("badprofile");
     let mut v: serde_json::Value =

@@ -170,6 +170,20 @@ fn stage0_trains_exports_the_trunk_and_stage1_starts_from_it() {
     assert!(line["val"]["miou"].as_f64().unwrap() > 0.0, "{line}");
     let backbone = run0.join("backbone.safetensors");
     assert!(backbone.is_file());
+    // Its checkpoint is not a perception model: `predict` says what it is.
+    let o = run(&[
+        "predict",
+        "--model",
+        s(&run0),
+        "--data",
+        s(fixture()),
+        "--split",
+        "test",
+        "--out",
+        s(&tmp("stage0-predict")),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("a stage-0 run"), "{e}");
     let run1 = tmp("stage1-from-stage0");
     let args = train_args(
         fixture(),

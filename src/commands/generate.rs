@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
     /// Worker threads, each with its own render device (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = super::workers)]
     pub workers: Option<usize>,
     /// Only these splits (comma-separated: train,val,test).
     #[arg(long)]

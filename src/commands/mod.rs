@@ -20,6 +20,20 @@ pub mod views;
 use anyhow::Result;
 use evr_generator::render::{Backend, RendererOptions};
 
+/// The most render or worker threads a command starts: each holds a render device, so more
+/// than this only exhausts memory (and 100,000 threads never start).
+pub const MAX_WORKERS: usize = 256;
+
+/// Parses `--workers`: 1 to [`MAX_WORKERS`], checked before any work starts.
+pub fn workers(s: &str) -> std::result::Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if (1..=MAX_WORKERS).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "`{s}` is not a worker count within 1..={MAX_WORKERS}"
+        )),
+    }
+}
+
 /// Renderer selection shared by the commands that render.
 #[derive(clap::Args, Clone)]
 pub struct RenderArgs {

@@ -18,7 +18,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Threads for generation, rendering, libtorch and decoding (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = super::workers)]
     workers: Option<usize>,
     /// cpu, cuda or cuda:N for the models.
     #[arg(long, default_value = "cpu")]

@@ -33,7 +33,7 @@ pub struct Args {
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
     /// Render workers, each with its own device.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, value_parser = super::workers, default_value_t = 2)]
     pub workers: usize,
     #[command(flatten)]
     pub render: super::render::RenderArgs,

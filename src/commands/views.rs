@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Worker threads, each with its own render device (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = super::workers)]
     pub workers: Option<usize>,
     #[command(flatten)]
     pub render: RenderArgs,

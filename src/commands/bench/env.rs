@@ -24,7 +24,7 @@ pub struct Args {
     #[arg(long, default_value_t = 3)]
     rounds: usize,
     /// Render workers.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, value_parser = crate::commands::workers, default_value_t = 2)]
     workers: usize,
     #[command(flatten)]
     torch: Torch,

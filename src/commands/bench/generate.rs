@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long, default_value = "/tmp/evr-bench-generate")]
     out: PathBuf,
     /// Worker threads.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::commands::workers)]
     workers: Option<usize>,
     #[command(flatten)]
     render: RenderArgs,

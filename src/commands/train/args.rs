@@ -30,7 +30,7 @@ pub struct Args {
     #[arg(long)]
     pub perception: Option<PathBuf>,
     /// Stage 2: render workers, each with its own device.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, value_parser = crate::commands::workers, default_value_t = 2)]
     pub workers: usize,
     /// Stage 2: policy updates (default: the config's).
     #[arg(long)]

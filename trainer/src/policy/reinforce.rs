@@ -207,6 +207,8 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
 /// Starts a stage-2 run in `opts.out` (which must not hold one already).
 pub fn train(opts: &PolicyTrainOptions, progress: bool) -> Result<PolicyTrainReport> {
     let cfg = PolicyConfig::load(&opts.config)?;
+    // A device that cannot start leaves no run behind (a rerun would be refused).
+    opts.device.device()?;
     let run = RunDir::create(&opts.out, opts, &cfg)?;
     let report = fit(opts, cfg, &run, false, progress)?;
     if report.finished {

@@ -89,6 +89,8 @@ pub struct PretrainReport {
 pub fn pretrain(opts: &PretrainOptions, progress: bool) -> Result<PretrainReport> {
     let cfg = ModelConfig::load(&opts.config)?;
     stage_config(&cfg, &opts.config)?;
+    // A device that cannot start leaves no run behind (a rerun would be refused).
+    opts.device.device()?;
     let run = RunDir::create(&opts.out, opts, &cfg)?;
     finish(&run, fit(opts, cfg, &run, false, progress)?)
 }

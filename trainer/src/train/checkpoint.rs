@@ -215,10 +215,34 @@ pub fn load_trained<C, N>(
             message: "no config.json in the run directory of this checkpoint (RUN/checkpoints/…)"
                 .into(),
         })?;
-    let config = load_config(&run.config_file())?;
+    // A run of another kind fails on its config's first foreign field (a policy's) or, its
+    // config being a model config, on the first tensor the model has and it lacks (stage 0's):
+    // say which kind it is.
+    let kind = |e: Error, kind: &str| Error::Data {
+        path: checkpoint.clone(),
+        message: format!("the checkpoint of {kind}, not one this command loads ({e})"),
+    };
+    let stage0 = |e: Error| {
+        if crate::pretrain::is_pretrain_run(run.root()) {
+            kind(
+                e,
+                "a stage-0 run (its backbone.safetensors is for --weights)",
+            )
+        } else {
+            e
+        }
+    };
+    let other = |e: Error| {
+        if crate::policy::reinforce::is_policy_run(run.root()) {
+            kind(e, "a policy run (stage 2)")
+        } else {
+            stage0(e)
+        }
+    };
+    let config = load_config(&run.config_file()).map_err(other)?;
     let vs = nn::VarStore::new(device);
     let net = crate::init::with_generator(None, || build(&vs, &config))?;
-    load(&checkpoint, &vs, None)?;
+    load(&checkpoint, &vs, None).map_err(stage0)?;
     Ok(Trained {
         vs,
         net,

@@ -143,6 +143,8 @@ pub struct TrainReport {
 /// Starts a run in `opts.out` (which must not hold one already).
 pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
     let cfg = ModelConfig::load(&opts.config)?;
+    // A device that cannot start leaves no run behind (a rerun would be refused).
+    opts.device.device()?;
     let run = RunDir::create(&opts.out, opts, &cfg)?;
     let report = fit(opts, cfg, &run, false, progress)?;
     if report.finished {
