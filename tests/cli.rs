@@ -70,6 +70,18 @@ fn bad_input_is_one_line_and_nonzero() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("1..=256"), "{e}");
     assert!(!out.join("d").exists(), "nothing made");
+    let o = run(&[
+        "house",
+        "house-0001",
+        "--profile",
+        "fixture",
+        "--topdown",
+        out.join("t.png").to_str().unwrap(),
+        "--px-per-m",
+        "100000",
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("1..=400"), "{e}");
     // A device that cannot start leaves no run behind, so the plain rerun is not refused.
     if !tch::Cuda::is_available() {
         let runs = scratch("cuda-run");

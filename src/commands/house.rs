@@ -30,9 +30,17 @@ pub struct Args {
     /// Instance id of the target object for `--from`.
     #[arg(long)]
     to: Option<u32>,
-    /// Map resolution in pixels per metre.
-    #[arg(long, default_value_t = 40.0)]
+    /// Map resolution in pixels per metre (1 to 400: a 30 m house is then 12,000 px wide).
+    #[arg(long, default_value_t = 40.0, value_parser = px_per_m)]
     px_per_m: f32,
+}
+
+/// Parses `--px-per-m` within 1..=400, before any map is allocated.
+fn px_per_m(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (1.0..=400.0).contains(&v) => Ok(v),
+        _ => Err(format!("`{s}` is not a resolution within 1..=400 px/m")),
+    }
 }
 
 /// Runs the subcommand.
