@@ -91,6 +91,7 @@ pub fn load(dir: &Path, input: &InputConfig, threads: usize) -> Result<Views> {
     m.verify_files(dir)?;
     let (cw, ch) = (m.profile.camera.width, m.profile.camera.height);
     let (lh, lw) = label_size(input);
+    check_memory(dir, &m, input)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .build()
@@ -134,6 +135,33 @@ pub fn load(dir: &Path, input: &InputConfig, threads: usize) -> Result<Views> {
         });
     }
     Ok(Views { fit, holdout, info })
+}
+
+/// Refuses a views dataset whose decoded frames would not fit in memory (they are all kept,
+/// at the model input): the one-line error names the bytes and what is available, before
+/// anything is allocated. The paper's 38,000 views at 640×800 would need 58 GB.
+fn check_memory(dir: &Path, m: &Manifest, input: &InputConfig) -> Result<()> {
+    let views: u64 = m.files.iter().map(|f| f.rows).sum();
+    let (lh, lw) = label_size(input);
+    let per_view = 3 * input.height * input.width + lh * lw * (8 + 4);
+    let need = views * per_view as u64;
+    let Some(available) = crate::bench::train::available_bytes() else {
+        return Ok(());
+    };
+    if need > available / 10 * 8 {
+        return Err(Error::Data {
+            path: dir.to_path_buf(),
+            message: format!(
+                "{views} views at {}x{} need {:.1} GB in memory, {:.1} GB are available: \
+                 render fewer views per house (manifests/views/<profile>.json)",
+                input.width,
+                input.height,
+                need as f64 / 1e9,
+                available as f64 / 1e9
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// The label grid of an input: a quarter of it, rounded up.
@@ -226,6 +254,37 @@ pub fn epoch_plan(n: usize, batch: usize, seed: u64, epoch: u64) -> Vec<(Vec<i64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn views_that_would_not_fit_in_memory_are_refused_before_loading() {
+        use evr_core::profile::{Profile, Split};
+        use evr_core::shards::FileEntry;
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests");
+        let mut m = Manifest::new(&Profile::resolve("fixture", &root).unwrap());
+        let entry = |rows: u64| FileEntry {
+            name: "views-train-00000.parquet".into(),
+            table: TableKind::Views,
+            split: Split::Train,
+            rows,
+            bytes: 0,
+            sha256: String::new(),
+        };
+        let input = InputConfig {
+            height: 640,
+            width: 800,
+        };
+        m.files = vec![entry(10)];
+        check_memory(Path::new("v"), &m, &input).unwrap();
+        // A billion views at 640×800: petabytes, refused with the numbers.
+        m.files = vec![entry(1_000_000_000)];
+        let e = check_memory(Path::new("v"), &m, &input)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("GB in memory") && e.contains("views per house"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn plans_are_a_function_of_seed_and_epoch() {
