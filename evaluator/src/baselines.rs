@@ -16,7 +16,7 @@ pub struct CopyBaselines {
     /// The class every instance is given.
     pub class: Category,
     /// `values[group][metric]`, groups in [`Group::TABLE`] order.
-    pub values: [[Option<f64>; Metric::ALL.len()]; 3],
+    pub values: [[Option<f64>; Metric::COUNT]; 3],
 }
 
 /// Scores the copy baselines on `truth` with `majority` as the class.
@@ -43,7 +43,7 @@ pub fn copy_baselines(truth: &SplitTruth, majority: Category) -> Result<CopyBase
             values: Metric::ALL.map(|m| m.of(&s)),
         });
     }
-    let mut values = [[None; Metric::ALL.len()]; 3];
+    let mut values = [[None; Metric::COUNT]; 3];
     for (g, group) in Group::TABLE.iter().enumerate() {
         for (m, _) in Metric::ALL.iter().enumerate() {
             let v: Vec<f64> = scores

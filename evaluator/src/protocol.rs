@@ -197,8 +197,11 @@ pub enum Metric {
 }
 
 impl Metric {
+    /// How many metrics Table 1 has (the length of every per-metric array).
+    pub const COUNT: usize = 4;
+
     /// Every metric in Table 1's order.
-    pub const ALL: [Metric; 4] = [
+    pub const ALL: [Metric; Metric::COUNT] = [
         Metric::ClassAcc,
         Metric::BoxIou,
         Metric::MaskIou,
@@ -297,7 +300,7 @@ pub struct InstanceScore {
     /// Easy or hard.
     pub difficulty: Difficulty,
     /// By [`Metric::ALL`] order; AMask-Occ-IoU is None without occluded pixels.
-    pub values: [Option<f64>; 4],
+    pub values: [Option<f64>; Metric::COUNT],
 }
 
 /// Instance scores of one row at one step, by instance id.
@@ -416,11 +419,12 @@ pub fn row_scores(
         episodes += eps.len();
         for (t, out) in steps.iter_mut().enumerate() {
             let at = if row.single_frame() { 0 } else { t as u32 };
-            let mut values = [None; 4];
-            for (m, v) in Metric::ALL.iter().zip(values.iter_mut()) {
+            // One value per metric by construction: a metric added to `Metric::ALL` is filled
+            // here without a second list to keep in step.
+            let values = Metric::ALL.map(|m| {
                 let xs: Vec<f64> = eps.values().filter_map(|e| m.of(e[&at])).collect();
-                *v = (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64);
-            }
+                (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+            });
             out.insert(
                 id.to_string(),
                 InstanceScore {
