@@ -10,12 +10,10 @@ pub const HF_METADATA_KEY: &str = "huggingface";
 /// Parquet key-value metadata key holding `{"schema_version", "table", "generator_version"}`.
 pub const EVR_METADATA_KEY: &str = "evr";
 
-// The `datasets` feature of one column as JSON; `frames` is the one `Image` sequence.
-fn hf_feature(name: &str, dt: &DataType) -> String {
+// The `datasets` feature of one column as JSON; an image struct is an `Image` (the episodes'
+// `frames`, a list of them, a `Sequence` of `Image`).
+fn hf_feature(dt: &DataType) -> String {
     let value = |d: &str| format!(r#"{{"dtype": "{d}", "_type": "Value"}}"#);
-    if name == "frames" {
-        return r#"{"feature": {"_type": "Image"}, "_type": "Sequence"}"#.to_string();
-    }
     match dt {
         DataType::Struct(fs) if is_image(fs) => r#"{"_type": "Image"}"#.to_string(),
         DataType::Utf8 => value("string"),
@@ -28,16 +26,17 @@ fn hf_feature(name: &str, dt: &DataType) -> String {
         DataType::Struct(fs) => struct_features(fs),
         // A list of structs is written as a one-element JSON list (list<struct>, not the
         // struct-of-lists that `Sequence(dict)` would mean).
-        DataType::List(item) if matches!(item.data_type(), DataType::Struct(_)) => {
-            format!("[{}]", hf_feature("", item.data_type()))
+        DataType::List(item) if matches!(item.data_type(), DataType::Struct(fs) if !is_image(fs)) =>
+        {
+            format!("[{}]", hf_feature(item.data_type()))
         }
         DataType::List(item) => format!(
             r#"{{"feature": {}, "_type": "Sequence"}}"#,
-            hf_feature("", item.data_type())
+            hf_feature(item.data_type())
         ),
         DataType::FixedSizeList(item, n) => format!(
             r#"{{"feature": {}, "length": {n}, "_type": "Sequence"}}"#,
-            hf_feature("", item.data_type())
+            hf_feature(item.data_type())
         ),
         other => value(&other.to_string().to_lowercase()),
     }
@@ -61,7 +60,7 @@ fn struct_features(fs: &Fields) -> String {
             format!(
                 "{}: {}",
                 serde_json::Value::String(f.name().clone()),
-                hf_feature(f.name(), f.data_type())
+                hf_feature(f.data_type())
             )
         })
         .collect();
@@ -101,6 +100,7 @@ fn yaml_dtype(dt: &DataType) -> Option<String> {
             DataType::UInt32 => "uint32",
             DataType::Int32 => "int32",
             DataType::Float32 => "float32",
+            DataType::Struct(fs) if is_image(fs) => "image",
             DataType::Struct(_) | DataType::List(_) | DataType::FixedSizeList(..) => return None,
             other => return Some(other.to_string().to_lowercase()),
         }
@@ -111,19 +111,13 @@ fn yaml_dtype(dt: &DataType) -> Option<String> {
 // One feature's YAML entry: `- name: …` and its body, indented.
 fn yaml_field(name: &str, dt: &DataType) -> Vec<String> {
     let mut v = vec![format!("- name: {name}")];
-    v.extend(yaml_body(name, dt).into_iter().map(|l| format!("  {l}")));
+    v.extend(yaml_body(dt).into_iter().map(|l| format!("  {l}")));
     v
 }
 
 // The mapping of one feature, simplified as `datasets` does: `list: <dtype>` for a list of
 // values, the struct's fields directly under `list:` for a list of structs.
-fn yaml_body(name: &str, dt: &DataType) -> Vec<String> {
-    if name == "frames" {
-        return vec!["list: image".into()];
-    }
-    if matches!(dt, DataType::Struct(fs) if is_image(fs)) {
-        return vec!["dtype: image".into()];
-    }
+fn yaml_body(dt: &DataType) -> Vec<String> {
     if let Some(d) = yaml_dtype(dt) {
         return vec![format!("dtype: {d}")];
     }
@@ -139,7 +133,7 @@ fn yaml_body(name: &str, dt: &DataType) -> Vec<String> {
                 .chain(fields(fs))
                 .collect(),
             (None, other) => std::iter::once("list:".to_string())
-                .chain(yaml_body("", other).into_iter().map(|l| format!("  {l}")))
+                .chain(yaml_body(other).into_iter().map(|l| format!("  {l}")))
                 .collect(),
         }
     };
