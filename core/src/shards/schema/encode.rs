@@ -1,13 +1,15 @@
 //! Records' values → Arrow arrays: the builders the `to_batch` codecs assemble their columns
 //! from, each typed by `fields`.
+use super::FrameImage;
+use super::fields::image_fields;
 use super::fields::{box_type, item_field, list_of, pose_fields, rle_fields};
 use crate::bbox::PixelBox;
 use crate::error::{Error, Result};
 use crate::pose::Pose;
 use crate::shards::rle::Rle;
 use arrow_array::{
-    ArrayRef, FixedSizeListArray, Float32Array, Int32Array, ListArray, RecordBatch, StringArray,
-    StructArray,
+    ArrayRef, BinaryArray, FixedSizeListArray, Float32Array, Int32Array, ListArray, RecordBatch,
+    StringArray, StructArray,
 };
 use arrow_buffer::OffsetBuffer;
 use arrow_schema::{DataType, SchemaRef};
@@ -76,6 +78,24 @@ pub(super) fn rles_array<'a>(it: impl Iterator<Item = &'a Rle> + Clone) -> Resul
         vec![
             Arc::new(sizes),
             Arc::new(StringArray::from_iter_values(it.map(|r| r.counts.as_str()))),
+        ],
+        None,
+    )
+    .map_err(arrow_err)
+}
+
+/// Images as a `struct<bytes, path>` array, one per item (the views' image columns, the
+/// episodes' frames flattened).
+pub(super) fn images_array<'a>(
+    it: impl Iterator<Item = &'a FrameImage> + Clone,
+) -> Result<StructArray> {
+    StructArray::try_new(
+        image_fields(),
+        vec![
+            Arc::new(BinaryArray::from_iter_values(
+                it.clone().map(|f| f.bytes.as_slice()),
+            )),
+            Arc::new(StringArray::from_iter(it.map(|f| f.path.as_deref()))),
         ],
         None,
     )

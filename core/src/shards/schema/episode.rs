@@ -5,7 +5,9 @@ use super::decode::{
     BoxCol, DecodeError, PoseCols, RleCol, check_schema, child, child_nullable, col, derr, field,
     list_items, list_range, p_at, parse_split, s_at, slice,
 };
-use super::encode::{arrow_err, batch, boxes_array, list_array, poses_array, rles_array, strings};
+use super::encode::{
+    batch, boxes_array, images_array, list_array, poses_array, rles_array, strings,
+};
 use super::fields::{box_type, f, image_fields, list_of, pose_fields, rle_fields};
 use super::{PathKind, PixelBox, Table, TableKind};
 use crate::error::{Error, Result};
@@ -168,7 +170,7 @@ fn path_columns(rows: &[EpisodeRecord]) -> Result<Vec<ArrayRef>> {
         list_column(
             "frames",
             rows.iter().map(|r| r.frames.len()),
-            Arc::new(frames_array(rows)?),
+            Arc::new(images_array(rows.iter().flat_map(|r| r.frames.iter()))?),
         )?,
         list_column(
             "poses",
@@ -247,25 +249,6 @@ fn list_column(
         .map_err(|e| Error::invalid("schema", e.to_string()))?
         .data_type();
     Ok(Arc::new(list_array(dt, lengths, values)?))
-}
-
-/// Every row's frames, one after the other, as `struct<bytes, path>`.
-fn frames_array(rows: &[EpisodeRecord]) -> Result<StructArray> {
-    StructArray::try_new(
-        image_fields(),
-        vec![
-            Arc::new(BinaryArray::from_iter_values(
-                rows.iter()
-                    .flat_map(|r| r.frames.iter().map(|f| f.bytes.as_slice())),
-            )),
-            Arc::new(StringArray::from_iter(
-                rows.iter()
-                    .flat_map(|r| r.frames.iter().map(|f| f.path.as_deref())),
-            )),
-        ],
-        None,
-    )
-    .map_err(arrow_err)
 }
 
 // ---------------------------------------------------------------------------------------------

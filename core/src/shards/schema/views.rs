@@ -6,7 +6,7 @@
 use super::decode::{
     DecodeError, PoseCols, check_schema, child, child_nullable, col, derr, field, parse_split, s_at,
 };
-use super::encode::{arrow_err, batch, poses_array, strings};
+use super::encode::{batch, images_array, poses_array, strings};
 use super::fields::{f, image_fields, pose_fields};
 use super::{FrameImage, Table, TableKind};
 use crate::categories::DenseClass;
@@ -98,21 +98,6 @@ impl DensePlanes {
             depth_mm,
         })
     }
-}
-
-/// The `struct<bytes, path>` column of one image per row.
-fn images_array<'a>(it: impl Iterator<Item = &'a FrameImage> + Clone) -> Result<StructArray> {
-    StructArray::try_new(
-        image_fields(),
-        vec![
-            Arc::new(BinaryArray::from_iter_values(
-                it.clone().map(|f| f.bytes.as_slice()),
-            )),
-            Arc::new(StringArray::from_iter(it.map(|f| f.path.as_deref()))),
-        ],
-        None,
-    )
-    .map_err(arrow_err)
 }
 
 /// Reads one image per row of a `struct<bytes, path>` column.
