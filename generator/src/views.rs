@@ -7,7 +7,7 @@
 //! resemble the benchmark's first frames without being any of them. Every draw flows from
 //! `(profile seed, "views/<house>")`: the same inputs give the same bytes.
 use crate::dataset::RendererPool;
-use crate::house::build_scene;
+use crate::house::{Object, build_scene};
 use crate::nav::sample_pose_near;
 use crate::render::{Frame, GpuScene, Renderer, RendererOptions};
 use crate::scene::{ID_NONE, object_id};
@@ -158,13 +158,15 @@ fn house_views(
     let world = World::generate(p, id)?;
     let gs = r.upload(&build_scene(&world.house))?;
     let mut rng = Rng::derived(p.seed, &format!("views/{id}"), 0);
+    let objects = Objects::of(&world);
     let mut out = Vec::with_capacity(cfg.views_per_house);
     for k in 0..cfg.views_per_house {
-        let (pose, frame) = draw_view(p, &world, cfg, r, &gs, &mut rng)?.ok_or_else(|| {
-            Error::Render(format!(
-                "{id}: no free pose sees any object ({POSE_TRIES} tries)"
-            ))
-        })?;
+        let (pose, frame) =
+            draw_view(p, &world, &objects, cfg, r, &gs, &mut rng)?.ok_or_else(|| {
+                Error::Render(format!(
+                    "{id}: no free pose sees any object ({POSE_TRIES} tries)"
+                ))
+            })?;
         out.push(view_record(p, &world, id, k, pose, &frame)?);
         progress.inc(1);
     }
@@ -176,13 +178,14 @@ fn house_views(
 fn draw_view(
     p: &Profile,
     world: &World,
+    objects: &Objects,
     cfg: &ViewsConfig,
     r: &mut Renderer,
     gs: &GpuScene,
     rng: &mut Rng,
 ) -> Result<Option<(Pose, Frame)>> {
     for _ in 0..POSE_TRIES {
-        let Some((pose, object)) = draw_pose(world, cfg, rng) else {
+        let Some((pose, object)) = draw_pose(world, objects, cfg, rng) else {
             return Ok(None);
         };
         let frame = r.render(gs, &p.camera, &pose, None)?;
@@ -194,19 +197,38 @@ fn draw_view(
     Ok(None)
 }
 
+/// A house's objects split once into targets and clutter, for every draw of its views.
+struct Objects<'a> {
+    targets: Vec<&'a Object>,
+    clutter: Vec<&'a Object>,
+}
+
+impl<'a> Objects<'a> {
+    fn of(world: &'a World) -> Objects<'a> {
+        let (targets, clutter) = world
+            .house
+            .objects
+            .iter()
+            .partition(|o| matches!(o.kind, Kind::Target(_)));
+        Objects { targets, clutter }
+    }
+}
+
 /// A free pose looking at an object of the house (a target with `target_share`), and that
 /// object's instance id.
-fn draw_pose(world: &World, cfg: &ViewsConfig, rng: &mut Rng) -> Option<(Pose, u32)> {
-    let objects = &world.house.objects;
-    let (targets, clutter): (Vec<_>, Vec<_>) = objects
-        .iter()
-        .partition(|o| matches!(o.kind, Kind::Target(_)));
+fn draw_pose(
+    world: &World,
+    objects: &Objects,
+    cfg: &ViewsConfig,
+    rng: &mut Rng,
+) -> Option<(Pose, u32)> {
+    let (targets, clutter) = (&objects.targets, &objects.clutter);
     let [lo, hi] = cfg.distance_m;
     for _ in 0..POSE_TRIES {
         let from = if !targets.is_empty() && (clutter.is_empty() || rng.chance(cfg.target_share)) {
-            &targets
+            targets
         } else if !clutter.is_empty() {
-            &clutter
+            clutter
         } else {
             return None;
         };
