@@ -56,6 +56,19 @@ impl Category {
     pub fn from_name(s: &str) -> Option<Category> {
         Self::ALL.iter().copied().find(|c| c.name() == s)
     }
+
+    /// The most frequent of `items`, the lowest label on a tie (the copy baselines' class);
+    /// None for none.
+    pub fn most_frequent(items: impl IntoIterator<Item = Category>) -> Option<Category> {
+        let mut counts = [0usize; Category::COUNT];
+        for c in items {
+            counts[c.index()] += 1;
+        }
+        (0..Category::COUNT)
+            .filter(|&c| counts[c] > 0)
+            .max_by_key(|&c| (counts[c], usize::MAX - c))
+            .and_then(Category::from_index)
+    }
 }
 
 impl std::fmt::Display for Category {
@@ -215,6 +228,14 @@ mod tests {
         }
         assert_eq!(Category::from_index(8), None);
         assert_eq!(Category::from_name("lamp"), None);
+    }
+
+    #[test]
+    fn the_most_frequent_category_takes_the_lowest_label_on_a_tie() {
+        use Category::*;
+        assert_eq!(Category::most_frequent([Sofa, Bed, Sofa]), Some(Sofa));
+        assert_eq!(Category::most_frequent([Washer, Chair]), Some(Chair));
+        assert_eq!(Category::most_frequent([]), None);
     }
 
     #[test]

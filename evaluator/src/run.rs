@@ -343,14 +343,8 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
 /// The most frequent category of the dataset's training instances (the lowest label on a
 /// tie, as the trainer's copy baseline), None without any.
 fn majority_class(manifest: &Manifest, dir: &Path) -> Result<Option<Category>> {
-    let mut counts = [0usize; Category::COUNT];
-    for r in manifest.read_instances(dir, Split::Train)? {
-        counts[r.category.index()] += 1;
-    }
-    Ok((0..Category::COUNT)
-        .filter(|&c| counts[c] > 0)
-        .max_by_key(|&c| (counts[c], usize::MAX - c))
-        .and_then(Category::from_index))
+    let train = manifest.read_instances(dir, Split::Train)?;
+    Ok(Category::most_frequent(train.iter().map(|r| r.category)))
 }
 
 /// What `evr eval` asks for.

@@ -199,13 +199,11 @@ fn loader_for(
 /// The most frequent training class (the copy baseline's answer).
 fn majority_class(loader: &Loader) -> usize {
     let idx = loader.index();
-    let mut counts = [0usize; crate::model::CLASSES as usize];
-    for e in &idx.episodes {
-        counts[idx.instances[e.instance].category.index()] += 1;
-    }
-    (0..counts.len())
-        .max_by_key(|&c| (counts[c], usize::MAX - c))
-        .unwrap_or(0)
+    let of_episodes = idx
+        .episodes
+        .iter()
+        .map(|e| idx.instances[e.instance].category);
+    evr_core::categories::Category::most_frequent(of_episodes).map_or(0, |c| c.index())
 }
 
 /// Stages 1 and 3 as the learner's task: SGD over the training loader, a validation round per
