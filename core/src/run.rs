@@ -261,6 +261,9 @@ pub struct PerceptionStep {
     pub loss_box: f64,
     /// Mask loss.
     pub loss_mask: f64,
+    /// The aligned fusion's depth loss (absent for the paper's fusion).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss_depth: Option<f64>,
     /// Training classification accuracy of the batch.
     pub train_acc: f64,
     /// Wall-clock seconds of the step.
@@ -406,6 +409,7 @@ mod tests {
             loss_class: 1.0,
             loss_box: 0.25,
             loss_mask: 0.25,
+            loss_depth: None,
             train_acc: 0.5,
             step_seconds: 0.1,
         })

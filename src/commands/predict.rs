@@ -42,6 +42,9 @@ pub struct Args {
     /// Only the first N instances of the split.
     #[arg(long)]
     pub instances: Option<usize>,
+    /// Warp at the target's true depth (the aligned fusion's oracle bound).
+    #[arg(long)]
+    pub oracle_depth: bool,
 }
 
 /// Runs the subcommand.
@@ -60,6 +63,7 @@ pub fn run(a: Args) -> Result<()> {
         threads: a.threads,
         batch: a.batch,
         instances: a.instances,
+        oracle_depth: a.oracle_depth,
     })?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())

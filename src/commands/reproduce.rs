@@ -31,6 +31,9 @@ pub struct Args {
     /// `training.seeds`).
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=100))]
     seeds: Option<u16>,
+    /// Model config in manifests/models/ (default: the profile's), e.g. ci-aligned.
+    #[arg(long)]
+    model: Option<String>,
     #[command(flatten)]
     render: RenderArgs,
 }
@@ -45,11 +48,7 @@ impl Args {
 
 /// Runs the subcommand.
 pub fn run(a: Args, manifests: &Path) -> Result<()> {
-    let threads = a.workers.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
+    let threads = a.workers.unwrap_or_else(evr_generator::dataset::all_cores);
     let opts = PipelineOptions {
         profile: a.profile.clone(),
         out: a.out.clone(),
@@ -59,6 +58,7 @@ pub fn run(a: Args, manifests: &Path) -> Result<()> {
         precision: a.precision,
         renderer: a.render.options()?,
         seeds: a.seeds.map(usize::from),
+        model: a.model.clone(),
     };
     let g = super::generate::Args {
         profile: a.profile.clone(),

@@ -57,6 +57,9 @@ pub struct PipelineOptions {
     pub renderer: RendererOptions,
     /// Training seeds per perception model (None: the model config's `training.seeds`).
     pub seeds: Option<usize>,
+    /// The model config's name in `manifests/models/` (None: the profile's name), e.g.
+    /// `ci-aligned` for the aligned fusion on the ci profile.
+    pub model: Option<String>,
 }
 
 /// The steps in order, for the progress lines.
@@ -104,9 +107,8 @@ impl PipelineReport {
 
 impl PipelineOptions {
     fn model_config(&self) -> PathBuf {
-        self.manifests
-            .join("models")
-            .join(format!("{}.json", self.profile))
+        let name = self.model.as_deref().unwrap_or(&self.profile);
+        self.manifests.join("models").join(format!("{name}.json"))
     }
 
     fn policy_config(&self) -> PathBuf {
@@ -186,6 +188,7 @@ pub fn reproduce(
         warm_start: cfg.training.warm_start,
         lanes: lanes(o),
         backbone,
+        oracle: !cfg.fusion.is_paper(),
     };
     step(
         5,
@@ -200,7 +203,19 @@ pub fn reproduce(
             data: None,
         })?;
         results = r.results;
-        Ok(format!("{} files", r.files.len()))
+        let mut files = r.files.len();
+        // The aligned fusion's oracle bound: the same tables at the true depth, apart.
+        let oracle = o.out.join(ORACLE_DIR);
+        if oracle.join("rows.json").is_file() {
+            files += evr_evaluator::evaluate_run(&evr_evaluator::EvalOptions {
+                run: oracle,
+                step: None,
+                data: None,
+            })?
+            .files
+            .len();
+        }
+        Ok(format!("{files} files"))
     })?;
     let data = &o.out;
     Ok(PipelineReport {
@@ -261,7 +276,12 @@ struct Run<'a> {
     warm_start: WarmStart,
     lanes: usize,
     backbone: Option<PathBuf>,
+    /// Whether to predict the oracle bound too (the aligned fusion at the true depth).
+    oracle: bool,
 }
+
+/// Where the oracle bound's `rows.json`, predictions and results go, under `OUT`.
+const ORACLE_DIR: &str = "oracle";
 
 /// One job of step 4.
 #[derive(Debug, Clone)]
@@ -331,7 +351,7 @@ impl Run<'_> {
                 add(&mut nodes, Job::Train(TrainRun::Ap, k), after)
             })
             .collect();
-        let (rows, predictions) = self.predictions();
+        let (rows, oracle_rows, predictions) = self.predictions();
         let first_prediction = nodes.len();
         for (k, row, p) in predictions {
             let mut after = vec![match row.train_run() {
@@ -381,10 +401,21 @@ impl Run<'_> {
                 bootstrap: Default::default(),
             },
         )?;
+        if let Some(rows) = oracle_rows {
+            write_run(
+                &self.o.out.join(ORACLE_DIR),
+                &RunFile {
+                    data: Some("..".into()),
+                    rollout: Some(Path::new("..").join("rollouts").join(Split::Test.name())),
+                    rows,
+                    pairs: None,
+                    bootstrap: Default::default(),
+                },
+            )?;
+        }
         Ok(format!(
-            "{ran} of {} jobs ran; {predicted} of {} predicted",
-            nodes.len(),
-            RowName::ALL.len() * n
+            "{ran} of {} jobs ran; {predicted} predictions tables made",
+            nodes.len()
         ))
     }
 
@@ -515,12 +546,22 @@ impl Run<'_> {
     }
 
     /// Every row's predictions table per seed that is not there yet (seed k, row, options),
-    /// and the rows of `rows.json`. The rows, their models and views are the evaluator's
-    /// (`RowName::def`); the active paths are the policy's, in its test rollout.
-    fn predictions(&self) -> (Vec<RunRow>, Vec<(usize, RowName, PredictOptions)>) {
+    /// the rows of `rows.json` and, for the aligned fusion, of the oracle's `rows.json` (the
+    /// moving rows predicted at the true depth into `oracle/`, the others shared). The rows,
+    /// their models and views are the evaluator's (`RowName::def`); the active paths are the
+    /// policy's, in its test rollout.
+    #[allow(clippy::type_complexity)]
+    fn predictions(
+        &self,
+    ) -> (
+        Vec<RunRow>,
+        Option<Vec<RunRow>>,
+        Vec<(usize, RowName, PredictOptions)>,
+    ) {
         let (o, data) = (self.o, &self.o.out);
         let test_roll = o.rollout_dir(Split::Test);
         let mut rows = Vec::new();
+        let mut oracle_rows = Vec::new();
         let mut jobs = Vec::new();
         for row in RowName::ALL {
             let paths = row.test_paths();
@@ -532,34 +573,42 @@ impl Run<'_> {
             let replicate = row.replicated();
             let name = stem(Split::Test, paths, replicate);
             let mut tables = Vec::new();
+            let mut oracle_tables = Vec::new();
             for k in 0..self.seeds.n {
                 let folder = self.seeds.predictions(k).join(row.predictions_dir());
-                let out = data.join(&folder);
                 let file = format!("{name}-00000.parquet");
-                if !(out.join(format!("{name}.json")).is_file() && out.join(&file).is_file()) {
-                    jobs.push((
-                        k,
-                        row,
-                        PredictOptions {
-                            model: o.seed_run(row.train_run(), &self.seeds, k),
-                            data: dir.to_path_buf(),
-                            split: Split::Test,
-                            paths,
-                            replicate_first: replicate,
-                            out,
-                            device: o.device,
-                            precision: o.precision,
-                            threads: self.threads(),
-                            batch: 8,
-                            instances: None,
-                        },
-                    ));
+                let job = |out: PathBuf, oracle_depth: bool| {
+                    let done = out.join(format!("{name}.json")).is_file()
+                        && out.join(&file).is_file();
+                    (!done).then(|| PredictOptions {
+                        model: o.seed_run(row.train_run(), &self.seeds, k),
+                        data: dir.to_path_buf(),
+                        split: Split::Test,
+                        paths,
+                        replicate_first: replicate,
+                        out,
+                        device: o.device,
+                        precision: o.precision,
+                        threads: self.threads(),
+                        batch: 8,
+                        instances: None,
+                        oracle_depth,
+                    })
+                };
+                jobs.extend(job(data.join(&folder), false).map(|p| (k, row, p)));
+                if self.oracle && row.moves() {
+                    let out = data.join(ORACLE_DIR).join(&folder);
+                    jobs.extend(job(out, true).map(|p| (k, row, p)));
+                    oracle_tables.push(folder.join(&file));
+                } else {
+                    oracle_tables.push(Path::new("..").join(&folder).join(&file));
                 }
                 tables.push(folder.join(file));
             }
             rows.push(RunRow::seeds(row, tables));
+            oracle_rows.push(RunRow::seeds(row, oracle_tables));
         }
-        (rows, jobs)
+        (rows, self.oracle.then_some(oracle_rows), jobs)
     }
 }
 

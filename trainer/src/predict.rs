@@ -42,6 +42,9 @@ pub struct PredictOptions {
     pub batch: usize,
     /// Only the first N instances of the split.
     pub instances: Option<usize>,
+    /// The aligned fusion warps at the target's true depth instead of its estimate (the
+    /// oracle bound, reported apart from Table 1); an error for the paper's fusion.
+    pub oracle_depth: bool,
 }
 
 /// `predictions.json` and the JSON line of `evr predict`.
@@ -61,6 +64,13 @@ pub struct PredictReport {
     pub paths: String,
     /// PP* view.
     pub replicated: bool,
+    /// Warped at the true depth (`--oracle-depth`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub oracle_depth: bool,
+    /// The aligned fusion's depth estimate against the truth: mean |d̂ − d| / d over the
+    /// episodes (absent for the paper's fusion).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub depth_abs_rel: Option<f64>,
     /// Episodes predicted.
     pub episodes: usize,
     /// Rows written (episodes × steps).
@@ -108,6 +118,15 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     }
     let (_vs, model, ckpt) = load_model(&opts.model, device, opts.precision)?;
     let cfg = model.config().clone();
+    if opts.oracle_depth && !model.is_aligned() {
+        return Err(crate::Error::InvalidConfig {
+            config: "model",
+            message: format!(
+                "--oracle-depth needs a model with the aligned fusion; {} has the paper's",
+                ckpt.display()
+            ),
+        });
+    }
     let view = View {
         paths: opts.paths,
         replicate_first: opts.replicate_first,
@@ -122,6 +141,8 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
         LoaderConfig::evaluation(&cfg, opts.batch.max(1), opts.threads),
     )?;
     let canvas = loader.index().canvas;
+    model.check_camera(&loader.index().camera)?;
+    let (mut depth_err, mut depth_n) = (0.0f64, 0usize);
     let mut writer = ShardWriter::<PredictionRecord>::with_stem(
         &opts.out,
         opts.split,
@@ -136,12 +157,19 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
         let frames = batch.input_frames(&cfg.input, device)?;
+        if let Some(d) = model.estimate_depth(&frames.select(1, 0), &batch.b0)? {
+            let truth = batch.targets.depth.to_device(d.device());
+            let rel = ((d - &truth).abs() / &truth).sum(tch::Kind::Double);
+            depth_err += rel.double_value(&[]);
+            depth_n += batch.len();
+        }
         let preds = if opts.replicate_first {
             // Every step shows frame 0: its backbone pass is shared by the steps.
             let steps = frames.size()[1];
             model.predict_repeated(&frames.select(1, 0), steps, &batch.b0)?
         } else {
-            model.predict_sequence(&frames, &batch.b0)?
+            let oracle = opts.oracle_depth.then_some(&batch.targets.depth);
+            model.predict_sequence(&frames, &batch.motion, &batch.b0, oracle)?
         };
         let gt = Vec::<i64>::try_from(&batch.targets.class)?;
         let last = preds.len().saturating_sub(1);
@@ -174,6 +202,8 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
         split: opts.split.name().into(),
         paths: opts.paths.name().into(),
         replicated: opts.replicate_first,
+        oracle_depth: opts.oracle_depth,
+        depth_abs_rel: (depth_n > 0).then(|| depth_err / depth_n as f64),
         episodes,
         rows: files.iter().map(|f| f.rows).sum(),
         files,

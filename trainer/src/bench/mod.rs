@@ -195,7 +195,7 @@ fn train_passes(
     let step = |b: &crate::data::Batch, sgd: &mut Sgd| -> Result<f64> {
         let t = Instant::now();
         let frames = b.input_frames(&cfg.input, device)?;
-        let out = model.forward_train(&frames, &b.b0, &b.targets, true)?;
+        let out = model.forward_train(&frames, &b.motion, &b.b0, &b.targets, true)?;
         sgd.zero_grad();
         out.losses.total.backward();
         sgd.step(lr);

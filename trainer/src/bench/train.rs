@@ -145,6 +145,7 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
     accumulate(
         &model,
         StepInput::Frames(&frames),
+        &first.motion.narrow(0, 0, m),
         &first.b0.narrow(0, 0, m),
         &first.targets.narrow(0, m),
         micro,
@@ -156,6 +157,7 @@ pub fn measure_step(o: &TrainBenchOptions) -> Result<StepMeasurement> {
         accumulate(
             &model,
             StepInput::Frames(&frames),
+            &first.motion,
             &first.b0,
             &first.targets,
             micro,

@@ -4,6 +4,7 @@
 //! touch its frames.
 use super::{Paths, View};
 use crate::{Error, Result};
+use evr_core::camera::CameraConfig;
 use evr_core::canvas::Canvas;
 use evr_core::categories::Category;
 use evr_core::profile::Split;
@@ -55,6 +56,8 @@ pub struct EpisodeIndex {
     pub view: View,
     /// Image size and amodal border of the frames.
     pub canvas: Canvas,
+    /// The camera the frames were rendered with (the aligned fusion's intrinsics).
+    pub camera: CameraConfig,
     /// T: actions per episode (frames are T + 1).
     pub steps: usize,
     /// Episode files of the split, in manifest order.
@@ -181,6 +184,7 @@ impl EpisodeIndex {
             split,
             view,
             canvas,
+            camera: profile.camera,
             steps,
             files,
             readers,

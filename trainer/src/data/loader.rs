@@ -9,7 +9,7 @@
 use super::frames::{FrameBuffer, FramePool};
 use super::{EpisodeIndex, Paths};
 use crate::data::mask_targets::MaskTargets;
-use crate::model::Targets;
+use crate::model::{Targets, align};
 use crate::model::config::{InputConfig, ModelConfig};
 use crate::{Error, Result};
 use evr_core::bbox::PixelBox;
@@ -97,6 +97,9 @@ pub struct Batch {
     pub frames: FrameBuffer,
     /// b_0 [B,4] float in model-input pixels.
     pub b0: Tensor,
+    /// Each frame's camera motion since frame 0 [B,S,3] ([`crate::model::align::path_motion`]
+    /// of the stored poses; zeros when frame 0 is replicated).
+    pub motion: Tensor,
     /// Class, amodal box (model-input pixels) and cropped amodal-mask targets.
     pub targets: Targets,
     /// b_0 per row, image pixels.
@@ -509,6 +512,50 @@ impl Loader {
         let amodal_input = boxes(&|r| r.amodal_box[0], true);
         let amodal_image = boxes(&|r| r.amodal_box[0], false);
         let mask = targets.crop(&decoded, &amodal_image)?;
+        let s = idx.frames_per_sample();
+        let still = idx.view.replicate_first || idx.view.paths == Paths::Passive;
+        let mut motion = Vec::with_capacity(records.len() * s * 3);
+        for (i, r) in &records {
+            if still {
+                motion.resize(motion.len() + s * 3, 0.0);
+                continue;
+            }
+            if r.poses.len() < s {
+                let e = idx.episodes[*i];
+                return Err(Error::Data {
+                    path: idx.files[e.file].clone(),
+                    message: format!(
+                        "row group {} row {}: {} poses, want {s}",
+                        e.group,
+                        e.row,
+                        r.poses.len()
+                    ),
+                });
+            }
+            motion.extend(align::path_motion(&r.poses[..s]));
+        }
+        let motion = Tensor::from_slice(&motion).view([b, s as i64, align::MOTION_DIMS]);
+        let cam = &idx.camera;
+        let depth = records
+            .iter()
+            .map(|(i, r)| match (r.distance_m.first(), r.amodal_box.first()) {
+                (Some(&floor), Some(a)) if floor.is_finite() && floor > 0.0 => Ok(
+                    align::target_depth(floor, (a.x0 + a.x1) / 2.0, cam.width, cam.hfov_deg),
+                ),
+                _ => {
+                    let e = idx.episodes[*i];
+                    Err(Error::Data {
+                        path: idx.files[e.file].clone(),
+                        message: format!(
+                            "row group {} row {}: distance_m[0] {:?} is not a positive distance",
+                            e.group,
+                            e.row,
+                            r.distance_m.first()
+                        ),
+                    })
+                }
+            })
+            .collect::<Result<Vec<f32>>>()?;
         let class: Vec<i64> = records
             .iter()
             .map(|(i, _)| {
@@ -531,10 +578,12 @@ impl Loader {
         Ok(Batch {
             frames,
             b0,
+            motion,
             targets: Targets {
                 class: Tensor::from_slice(&class),
                 amodal_box: amodal_input,
                 mask,
+                depth: Tensor::from_slice(&depth),
             },
             b0_image: records.iter().map(|(_, r)| r.visible_box[0]).collect(),
             amodal_boxes: records.iter().map(|(_, r)| r.amodal_box[0]).collect(),

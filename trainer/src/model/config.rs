@@ -30,6 +30,57 @@ pub struct ModelConfig {
     pub loss: LossConfig,
     /// Optimiser settings of the perception stages.
     pub training: TrainingConfig,
+    /// How later frames enter the conv-GRU (default `paper`: as they are; `aligned`: warped
+    /// into frame 0's pixel coordinates first, `model::align`).
+    #[serde(default, skip_serializing_if = "FusionConfig::is_paper")]
+    pub fusion: FusionConfig,
+}
+
+/// How the conv-GRU fuses the frames of a path (`docs/model.md`, "Aligned fusion").
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FusionConfig {
+    /// The paper's: each frame's C4 map in its own pixel coordinates.
+    #[default]
+    Paper,
+    /// Each frame's C4 map warped into frame 0's pixel coordinates by the homography of the
+    /// fronto-parallel plane at the target's estimated depth, from the agent's motion since
+    /// frame 0; a validity channel marks the cells frame t does not see.
+    Aligned {
+        /// The camera's horizontal field of view the model was trained for (the dataset's
+        /// must match).
+        hfov_deg: f64,
+        /// The camera's height above the floor (the depth head's ground-contact cue).
+        camera_height_m: f64,
+        /// Weight of the depth head's loss (smooth-L1 on the log of the target's depth).
+        depth_weight: f64,
+    },
+}
+
+impl FusionConfig {
+    /// Whether this is the paper's fusion.
+    pub fn is_paper(&self) -> bool {
+        matches!(self, FusionConfig::Paper)
+    }
+
+    /// Checks that `camera` (a dataset's) is the one an aligned model was built for.
+    pub fn check_camera(&self, hfov_deg: f32, height_m: f32) -> std::result::Result<(), String> {
+        match *self {
+            FusionConfig::Paper => Ok(()),
+            FusionConfig::Aligned {
+                hfov_deg: h,
+                camera_height_m: c,
+                ..
+            } => {
+                if (h - f64::from(hfov_deg)).abs() > 1e-3 || (c - f64::from(height_m)).abs() > 1e-3 {
+                    return Err(format!(
+                        "the aligned fusion was built for a {h}° camera {c} m high, the data's is {hfov_deg}° at {height_m} m"
+                    ));
+                }
+                Ok(())
+            }
+        }
+    }
 }
 
 /// Normalisation layers of the ResNet trunk and head.
@@ -297,6 +348,28 @@ impl ModelConfig {
                 format!("{} > 4 (res5 belongs to the head)", b.freeze_at),
             );
         }
+        if let FusionConfig::Aligned {
+            hfov_deg,
+            camera_height_m,
+            depth_weight,
+        } = self.fusion
+        {
+            if !(hfov_deg > 1.0 && hfov_deg < 179.0) {
+                return bad("fusion.hfov_deg", format!("{hfov_deg} must be in (1, 179)"));
+            }
+            if !(camera_height_m > 0.0 && camera_height_m < 100.0) {
+                return bad(
+                    "fusion.camera_height_m",
+                    format!("{camera_height_m} must be in (0, 100)"),
+                );
+            }
+            if !(depth_weight >= 0.0 && depth_weight <= 100.0) {
+                return bad(
+                    "fusion.depth_weight",
+                    format!("{depth_weight} must be in [0, 100]"),
+                );
+            }
+        }
         let i = &self.input;
         if i.height < 32 || i.width < 32 {
             return bad(
@@ -463,6 +536,15 @@ pub(crate) fn fixture() -> ModelConfig {
     .expect("manifests/models/fixture.json loads")
 }
 
+/// The fixture model with the aligned fusion (`manifests/models/fixture-aligned.json`).
+#[cfg(test)]
+pub(crate) fn fixture_aligned() -> ModelConfig {
+    ModelConfig::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../manifests/models/fixture-aligned.json"),
+    )
+    .expect("manifests/models/fixture-aligned.json loads")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -478,6 +560,15 @@ mod tests {
         for name in ["paper", "paper-smoke", "ci", "quick", "fixture"] {
             let c = ModelConfig::load(manifest(name)).unwrap();
             assert_eq!(c.name, name);
+            assert!(c.fusion.is_paper(), "{name}");
+        }
+        // The aligned variants are their base configs with the fusion changed.
+        for (name, base) in [("ci-aligned", "ci"), ("fixture-aligned", "fixture")] {
+            let mut c = ModelConfig::load(manifest(name)).unwrap();
+            assert!(matches!(c.fusion, FusionConfig::Aligned { .. }), "{name}");
+            let b = ModelConfig::load(manifest(base)).unwrap();
+            (c.name, c.description, c.fusion) = (b.name.clone(), b.description.clone(), b.fusion);
+            assert_eq!(c, b, "{name} differs from {base} beyond its fusion");
         }
         // The smoke run's model is the paper's; only the training lengths differ.
         let mut smoke = ModelConfig::load(manifest("paper-smoke")).unwrap();

@@ -6,10 +6,12 @@
 //! model-input pixel coordinates (the frames as handed to the model, `input.width × height`),
 //! exclusive ends, and may leave the image.
 
+pub mod align;
 pub mod backbone;
 pub mod box_coder;
 pub mod config;
 pub mod conv_gru;
+pub mod depth;
 pub mod flops;
 pub mod heads;
 pub mod loss;
@@ -21,8 +23,10 @@ use crate::precision::Precision;
 use crate::{Error, Result};
 use backbone::{LoadReport, ResNetC4};
 use box_coder::BoxCoder;
-use config::{InputConfig, ModelConfig};
+use align::{Intrinsics, MOTION_DIMS};
+use config::{FusionConfig, InputConfig, ModelConfig};
 use conv_gru::ConvGru;
+use depth::DepthHead;
 use evr_core::canvas::Canvas;
 use evr_core::categories::Category;
 use heads::{Res5Head, select_class};
@@ -46,6 +50,9 @@ pub struct Targets {
     pub amodal_box: Tensor,
     /// Amodal mask cropped to the amodal box [B,M,M] in {0,1} ([`masks::crop_mask_targets`]).
     pub mask: Tensor,
+    /// The target's depth in frame 0 [B] (metres along the optical axis,
+    /// [`align::target_depth`]): the aligned fusion's depth-head target.
+    pub depth: Tensor,
 }
 
 impl Targets {
@@ -55,8 +62,15 @@ impl Targets {
             class: self.class.narrow(0, start, n),
             amodal_box: self.amodal_box.narrow(0, start, n),
             mask: self.mask.narrow(0, start, n),
+            depth: self.depth.narrow(0, start, n),
         }
     }
+}
+
+/// The motion of B episodes' S frames relative to their frame 0, [B,S,3]
+/// ([`align::MOTION_DIMS`]): zeros for a path that stands still (the replicated first frame).
+pub fn still(b: i64, steps: i64) -> Tensor {
+    Tensor::zeros([b, steps, MOTION_DIMS], (Kind::Float, Device::Cpu))
 }
 
 /// What [`TemporalMaskRcnn::forward_train`] returns.
@@ -66,6 +80,8 @@ pub struct TrainOutput {
     pub losses: Losses,
     /// Class logits [B,S,classes] of the steps in the loss (detached), for train accuracy.
     pub class_logits: Tensor,
+    /// The aligned fusion's depth loss (unweighted, detached; part of `losses.total`).
+    pub depth_loss: Option<Tensor>,
 }
 
 /// Recurrent state of the incremental API: the conv-GRU's fused map.
@@ -75,6 +91,9 @@ pub struct State {
     pub hidden: Tensor,
     /// Frames seen so far.
     pub steps: usize,
+    /// The aligned fusion's depth of the target plane [B] (metres): estimated from frame 0 at
+    /// the first step unless set before it (the oracle's true depth).
+    pub depth: Option<Tensor>,
 }
 
 /// The prediction after a step, for frame 0's target.
@@ -126,8 +145,18 @@ pub struct TemporalMaskRcnn {
     head: Res5Head,
     coder: BoxCoder,
     roi: RoiAlign,
+    aligned: Option<Aligned>,
     device: Device,
     precision: Precision,
+}
+
+/// The aligned fusion's parts: the depth head, the camera, the loss weight.
+#[derive(Debug)]
+struct Aligned {
+    head: DepthHead,
+    k: Intrinsics,
+    camera_height_m: f64,
+    depth_weight: f64,
 }
 
 fn shape_err<T>(what: &str, got: &Tensor, want: &str) -> Result<T> {
@@ -147,9 +176,31 @@ impl TemporalMaskRcnn {
         })?;
         let root = vs.root();
         let backbone = ResNetC4::new(&(&root / "backbone"), cfg);
+        let aligned = match cfg.fusion {
+            FusionConfig::Paper => None,
+            FusionConfig::Aligned {
+                hfov_deg,
+                camera_height_m,
+                depth_weight,
+            } => Some(Aligned {
+                head: DepthHead::new(&(&root / "depth"), backbone.out_channels),
+                // Square pixels on the model input: `check_camera` refuses data whose image
+                // has another aspect than the input.
+                k: Intrinsics::of(
+                    hfov_deg,
+                    (cfg.input.width as u32, cfg.input.height as u32),
+                    cfg.input.width,
+                    cfg.input.height,
+                ),
+                camera_height_m,
+                depth_weight,
+            }),
+        };
+        // The aligned fusion adds a validity channel to the GRU's input (`align::warp`).
+        let gru_in = backbone.out_channels + i64::from(aligned.is_some());
         let gru = ConvGru::new(
             &(&root / "gru"),
-            backbone.out_channels,
+            gru_in,
             cfg.gru.hidden,
             cfg.gru.kernel,
             cfg.gru.update_bias,
@@ -167,6 +218,7 @@ impl TemporalMaskRcnn {
                 sampling_ratio: cfg.roi.sampling_ratio,
                 aligned: cfg.roi.aligned,
             },
+            aligned,
             device: vs.device(),
             precision: Precision::Fp32,
         };
@@ -258,6 +310,7 @@ impl TemporalMaskRcnn {
     pub fn forward_train(
         &self,
         frames: &Tensor,
+        motion: &Tensor,
         b0: &Tensor,
         targets: &Targets,
         train: bool,
@@ -266,9 +319,10 @@ impl TemporalMaskRcnn {
         let s = frames.size();
         let (b, steps) = (s[0], s[1]);
         self.check_targets(b, steps, b0, targets)?;
+        Self::check_motion(motion, &[b, steps])?;
         let frames = frames.to_device(self.device);
         let (h, w) = (self.cfg.input.height, self.cfg.input.width);
-        self.losses_on(b, steps, b0, targets, train, || {
+        self.losses_on(b, steps, motion, b0, targets, train, || {
             // One backbone pass over all B·(T+1) frames (BatchNorm statistics over all of them).
             let x = backbone::normalize(&frames.reshape([b * steps, 3, h, w]));
             self.backbone.forward(&x, train)
@@ -296,6 +350,7 @@ impl TemporalMaskRcnn {
     pub fn forward_train_c4(
         &self,
         c4: &Tensor,
+        motion: &Tensor,
         b0: &Tensor,
         targets: &Targets,
         train: bool,
@@ -313,18 +368,21 @@ impl TemporalMaskRcnn {
         }
         let (b, steps) = (s[0], s[1]);
         self.check_targets(b, steps, b0, targets)?;
+        Self::check_motion(motion, &[b, steps])?;
         let c4 = c4.to_device(self.device);
-        self.losses_on(b, steps, b0, targets, train, || {
+        self.losses_on(b, steps, motion, b0, targets, train, || {
             c4.reshape([b * steps, c, h, w])
         })
     }
 
     /// The losses of B episodes of S steps whose C4 maps [B·S,C4,h,w] `c4` gives (computed
     /// inside the run's precision).
+    #[allow(clippy::too_many_arguments)]
     fn losses_on(
         &self,
         b: i64,
         steps: i64,
+        motion: &Tensor,
         b0: &Tensor,
         targets: &Targets,
         train: bool,
@@ -338,24 +396,111 @@ impl TemporalMaskRcnn {
         let mask = targets.mask.to_device(dev).to_kind(Kind::Float);
         let used = steps - first;
         // The network in the run's precision; the losses in fp32 whatever it is.
-        let out = self.precision.run(dev, || {
+        let (out, log_depth) = self.precision.run(dev, || -> Result<_> {
             let c4 = c4();
-            let cs = c4.size();
-            let fused = self.gru.seq(&c4.view([b, steps, cs[1], cs[2], cs[3]]));
+            let (input, log_depth) = self.gru_inputs(&c4, b, steps, motion, &b0, None)?;
+            let cs = input.size();
+            let fused = self.gru.seq(&input.view([b, steps, cs[1], cs[2], cs[3]]));
             let fused =
                 fused
                     .narrow(1, first, used)
                     .reshape([b * used, self.gru.hidden, cs[2], cs[3]]);
             let rep = |t: &Tensor| t.repeat_interleave_self_int(used, 0, None::<i64>);
-            self.heads(&fused, &rep(&b0), &rep(&amodal), train)
+            Ok((self.heads(&fused, &rep(&b0), &rep(&amodal), train)?, log_depth))
         })??;
         let out = out.to_float();
         let deltas = self.coder.encode(&amodal, &b0);
-        let losses = loss::temporal_loss(&out, &class, &deltas, &mask, used, &self.cfg.loss);
+        let mut losses = loss::temporal_loss(&out, &class, &deltas, &mask, used, &self.cfg.loss);
+        let depth_loss = match (&self.aligned, log_depth) {
+            (Some(a), Some(ld)) => {
+                let l = depth::loss(&ld, &targets.depth.to_device(dev));
+                losses.total = &losses.total + &l * a.depth_weight;
+                Some(l.detach())
+            }
+            _ => None,
+        };
         Ok(TrainOutput {
             losses,
             class_logits: out.class_logits.detach().view([b, used, CLASSES]),
+            depth_loss,
         })
+    }
+
+    /// The conv-GRU's inputs [B·S,C,h,w] of B episodes of S steps from their C4 maps
+    /// [B·S,C4,h,w]: the maps themselves (the paper's fusion), or each warped into its frame
+    /// 0's coordinates ([`align::warp`]) at the depth `depth` [B] gives or, without it, at the
+    /// depth head's estimate from frame 0 — returned as log depth [B] for its loss.
+    fn gru_inputs(
+        &self,
+        c4: &Tensor,
+        b: i64,
+        steps: i64,
+        motion: &Tensor,
+        b0: &Tensor,
+        depth: Option<&Tensor>,
+    ) -> Result<(Tensor, Option<Tensor>)> {
+        let Some(a) = &self.aligned else {
+            return Ok((c4.shallow_clone(), None));
+        };
+        let (d, log_depth) = match depth {
+            Some(d) => (d.to_device(self.device).to_kind(Kind::Float), None),
+            None => {
+                let cs = c4.size();
+                let first = c4.view([b, steps, cs[1], cs[2], cs[3]]).select(1, 0);
+                let ld = self.log_depth(a, &first, b0)?;
+                (ld.detach().to_kind(Kind::Float).exp(), Some(ld))
+            }
+        };
+        let d = d.repeat_interleave_self_int(steps, 0, None::<i64>);
+        let m = motion.to_device(self.device).reshape([b * steps, MOTION_DIMS]);
+        Ok((align::warp(c4, &m, &d, &a.k, C4_STRIDE), log_depth))
+    }
+
+    /// The depth head's log depth [B] of the targets in `b0` [B,4] from frame 0's C4 maps.
+    fn log_depth(&self, a: &Aligned, c4_first: &Tensor, b0: &Tensor) -> Result<Tensor> {
+        let rois = self.roi.apply(c4_first, b0, None)?;
+        let (w, h) = (self.cfg.input.width, self.cfg.input.height);
+        let geometry = depth::geometry(b0, &a.k, w, h, a.camera_height_m);
+        Ok(a.head.log_depth(&rois, &geometry.to_device(self.device)))
+    }
+
+    /// Checks that `motion` is [lead…, 3] float.
+    fn check_motion(motion: &Tensor, lead: &[i64]) -> Result<()> {
+        let mut want = lead.to_vec();
+        want.push(MOTION_DIMS);
+        if motion.size() != want || !motion.is_floating_point() {
+            return shape_err("motion", motion, &format!("{want:?} float"));
+        }
+        Ok(())
+    }
+
+    /// Whether the model fuses aligned views (`fusion.kind = "aligned"`).
+    pub fn is_aligned(&self) -> bool {
+        self.aligned.is_some()
+    }
+
+    /// Checks that a dataset's camera (field of view, height, image aspect) is the one the
+    /// model's fusion assumes; the paper's fusion takes any.
+    pub fn check_camera(&self, camera: &evr_core::camera::CameraConfig) -> Result<()> {
+        let invalid = |message: String| Error::InvalidConfig {
+            config: "model",
+            message,
+        };
+        self.cfg
+            .fusion
+            .check_camera(camera.hfov_deg, camera.height_m)
+            .map_err(invalid)?;
+        if self.aligned.is_some() {
+            let image = f64::from(camera.width) / f64::from(camera.height);
+            let input = self.cfg.input.width as f64 / self.cfg.input.height as f64;
+            if (image / input - 1.0).abs() > 0.01 {
+                return Err(invalid(format!(
+                    "the aligned fusion needs the input's aspect ({}x{}) to be the images' ({}x{})",
+                    self.cfg.input.width, self.cfg.input.height, camera.width, camera.height
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// The shapes and classes of a batch's boxes and targets for `b` episodes of `steps` frames.
@@ -375,6 +520,9 @@ impl TemporalMaskRcnn {
         if targets.mask.size() != [b, m, m] {
             return shape_err("targets.mask", &targets.mask, &format!("[{b},{m},{m}]"));
         }
+        if targets.depth.size() != [b] || !targets.depth.is_floating_point() {
+            return shape_err("targets.depth", &targets.depth, &format!("[{b}] float"));
+        }
         let in_range = targets.class.ge(0).logical_and(&targets.class.lt(CLASSES));
         if in_range.all().int64_value(&[]) == 0 {
             return Err(Error::Shape(format!("targets.class outside 0..{CLASSES}")));
@@ -388,33 +536,44 @@ impl TemporalMaskRcnn {
         State {
             hidden: self.gru.zero_state(batch, h, w, self.device),
             steps: 0,
+            depth: None,
         }
     }
 
-    /// Feeds one frame [B,3,H,W] (RGB in [0,1]) and predicts frame 0's target from b_0 [B,4].
-    /// Inference mode (running statistics); wrap in `tch::no_grad` unless gradients are wanted.
-    /// The mask is pooled from the predicted amodal box (detached) of the predicted class.
-    pub fn step(&self, state: &State, frame: &Tensor, b0: &Tensor) -> Result<(State, Prediction)> {
+    /// Feeds one frame [B,3,H,W] (RGB in [0,1]) whose camera moved by `motion` [B,3] since
+    /// frame 0 ([`align::relative_motion`]; the paper's fusion ignores it) and predicts frame
+    /// 0's target from b_0 [B,4]. Inference mode (running statistics); wrap in `tch::no_grad`
+    /// unless gradients are wanted. The mask is pooled from the predicted amodal box
+    /// (detached) of the predicted class.
+    pub fn step(
+        &self,
+        state: &State,
+        frame: &Tensor,
+        motion: &Tensor,
+        b0: &Tensor,
+    ) -> Result<(State, Prediction)> {
         self.check_frames("frame", frame, 1)?;
         let b = frame.size()[0];
         Self::check_boxes("b0", b0, b)?;
+        Self::check_motion(motion, &[b])?;
         if state.hidden.size()[0] != b {
             return shape_err("state", &state.hidden, &format!("batch {b}"));
         }
-        self.step_on(state, b0, || self.features(frame))
+        self.step_on(state, Some(motion), b0, || self.features(frame))
     }
 
     /// One step from the C4 map that `c4` gives (computed inside this step's precision), its
-    /// outputs in fp32.
+    /// outputs in fp32. No `motion` is frame 0's pose (the identity, without a warp).
     fn step_on(
         &self,
         state: &State,
+        motion: Option<&Tensor>,
         b0: &Tensor,
         c4: impl FnOnce() -> Tensor,
     ) -> Result<(State, Prediction)> {
         let (state, p) = self
             .precision
-            .run(self.device, || self.step_here(state, &c4(), b0))??;
+            .run(self.device, || self.step_here(state, &c4(), motion, b0))??;
         Ok(Self::to_fp32(state, p))
     }
 
@@ -430,6 +589,7 @@ impl TemporalMaskRcnn {
             State {
                 hidden: state.hidden.to_kind(Kind::Float),
                 steps: state.steps,
+                depth: state.depth.map(|d| d.to_kind(Kind::Float)),
             },
             Prediction {
                 class_probs: p.class_probs.to_kind(Kind::Float),
@@ -439,11 +599,48 @@ impl TemporalMaskRcnn {
         )
     }
 
+    /// The GRU input of one step and the depth the state keeps: the C4 map itself (the
+    /// paper's fusion), or warped into frame 0 at the state's depth — estimated from this
+    /// frame when it is frame 0 and no depth was given.
+    fn step_input(
+        &self,
+        state: &State,
+        c4: &Tensor,
+        motion: Option<&Tensor>,
+        b0: &Tensor,
+    ) -> Result<(Tensor, Option<Tensor>)> {
+        let Some(a) = &self.aligned else {
+            return Ok((c4.shallow_clone(), None));
+        };
+        let depth = match &state.depth {
+            Some(d) => Some(d.to_device(self.device).to_kind(Kind::Float)),
+            None if state.steps == 0 => Some(self.log_depth(a, c4, b0)?.to_kind(Kind::Float).exp()),
+            None => None,
+        };
+        let input = match (motion, &depth) {
+            (None, _) => align::unwarped(c4),
+            (Some(m), Some(d)) => align::warp(c4, &m.to_device(self.device), d, &a.k, C4_STRIDE),
+            (Some(_), None) => {
+                return Err(Error::Shape(
+                    "a moved frame after a first one without motion: no depth to warp at".into(),
+                ));
+            }
+        };
+        Ok((input, depth))
+    }
+
     /// [`TemporalMaskRcnn::step`] from the frame's C4 map, in whatever precision this thread is
     /// in.
-    fn step_here(&self, state: &State, c4: &Tensor, b0: &Tensor) -> Result<(State, Prediction)> {
+    fn step_here(
+        &self,
+        state: &State,
+        c4: &Tensor,
+        motion: Option<&Tensor>,
+        b0: &Tensor,
+    ) -> Result<(State, Prediction)> {
         let b0 = b0.to_device(self.device).to_kind(Kind::Float);
-        let hidden = self.gru.step(c4, &state.hidden);
+        let (input, depth) = self.step_input(state, c4, motion, &b0)?;
+        let hidden = self.gru.step(&input, &state.hidden);
         let rois = self.roi.apply(&hidden, &b0, None)?;
         let (logits, deltas) = self.head.box_outputs(&self.head.res5(&rois, false));
         let class_probs = logits.softmax(-1, Kind::Float);
@@ -456,6 +653,7 @@ impl TemporalMaskRcnn {
             State {
                 hidden,
                 steps: state.steps + 1,
+                depth,
             },
             Prediction {
                 class_probs,
@@ -465,23 +663,54 @@ impl TemporalMaskRcnn {
         ))
     }
 
-    /// [`TemporalMaskRcnn::step`] over frames [B,S,3,H,W]: one prediction per step.
-    pub fn predict_sequence(&self, frames: &Tensor, b0: &Tensor) -> Result<Vec<Prediction>> {
+    /// [`TemporalMaskRcnn::step`] over frames [B,S,3,H,W] moved by `motion` [B,S,3]: one
+    /// prediction per step. `depth` [B] replaces the aligned fusion's estimate of the target's
+    /// depth (the oracle bound); the paper's fusion ignores both.
+    pub fn predict_sequence(
+        &self,
+        frames: &Tensor,
+        motion: &Tensor,
+        b0: &Tensor,
+        depth: Option<&Tensor>,
+    ) -> Result<Vec<Prediction>> {
         self.check_frames("frames", frames, 2)?;
         let s = frames.size();
+        Self::check_motion(motion, &[s[0], s[1]])?;
         let mut state = self.init_state(s[0]);
+        if let Some(d) = depth {
+            if d.size() != [s[0]] {
+                return shape_err("depth", d, &format!("[{}] float", s[0]));
+            }
+            state.depth = Some(d.to_device(self.device).to_kind(Kind::Float));
+        }
         let mut out = Vec::with_capacity(s[1] as usize);
         for t in 0..s[1] {
-            let (next, p) = self.step(&state, &frames.select(1, t), b0)?;
+            let (next, p) = self.step(&state, &frames.select(1, t), &motion.select(1, t), b0)?;
             state = next;
             out.push(p);
         }
         Ok(out)
     }
 
+    /// The aligned fusion's estimate of the targets' depth [B] (metres) in frames [B,3,H,W]
+    /// from b_0 [B,4]; None for the paper's fusion.
+    pub fn estimate_depth(&self, frame: &Tensor, b0: &Tensor) -> Result<Option<Tensor>> {
+        let Some(a) = &self.aligned else {
+            return Ok(None);
+        };
+        self.check_frames("frame", frame, 1)?;
+        Self::check_boxes("b0", b0, frame.size()[0])?;
+        let b0 = b0.to_device(self.device).to_kind(Kind::Float);
+        let d = self.precision.run(self.device, || -> Result<Tensor> {
+            Ok(self.log_depth(a, &self.features(frame), &b0)?.exp())
+        })??;
+        Ok(Some(d.to_kind(Kind::Float)))
+    }
+
     /// [`TemporalMaskRcnn::predict_sequence`] on one frame [B,3,H,W] shown `steps` times (the
     /// PP* view): the backbone, most of a step's cost, runs once and its C4 map feeds every
-    /// step's ConvGRU and heads, so the predictions are those of the repeated frames.
+    /// step's ConvGRU and heads, so the predictions are those of the repeated frames (for the
+    /// aligned fusion: of frames that did not move, whose warp is the identity).
     pub fn predict_repeated(
         &self,
         frame: &Tensor,
@@ -495,7 +724,7 @@ impl TemporalMaskRcnn {
         let mut out = Vec::with_capacity(steps.max(0) as usize);
         let c4 = self.precision.run(self.device, || self.features(frame))?;
         for _ in 0..steps {
-            let (next, p) = self.step_on(&state, b0, || c4.shallow_clone())?;
+            let (next, p) = self.step_on(&state, None, b0, || c4.shallow_clone())?;
             state = next;
             out.push(p);
         }
@@ -510,6 +739,12 @@ mod tests {
 
     fn fixture() -> ModelConfig {
         config::fixture()
+    }
+
+    /// No motion for frames [B,S,…].
+    fn still_of(frames: &Tensor) -> Tensor {
+        let s = frames.size();
+        still(s[0], s[1])
     }
 
     /// Frames [N,S,3,H,W], b0 [N,4], targets: an ellipse of a class colour whose amodal box may
@@ -585,6 +820,7 @@ mod tests {
             class: Tensor::from_slice(classes),
             amodal_box: Tensor::from_slice(&amodals).view([n as i64, 4]),
             mask: Tensor::cat(&masks, 0),
+            depth: Tensor::full([n as i64], 2.0, (Kind::Float, Device::Cpu)),
         };
         (frames, b0, targets)
     }
@@ -596,15 +832,15 @@ mod tests {
         let vs = nn::VarStore::new(Device::Cpu);
         let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
         let (frames, b0, targets) = synthetic(&cfg, &[1, 4], 3);
-        let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
+        let out = model.forward_train(&frames, &still_of(&frames), &b0, &targets, true).unwrap();
         assert_eq!(out.class_logits.size(), vec![2, 3, CLASSES]);
         assert_eq!(out.losses.per_step.size(), vec![3]);
         assert!(out.losses.total.double_value(&[]).is_finite());
 
         // Eval-mode forward over the sequence equals feeding the frames one by one.
         let _g = tch::no_grad_guard();
-        let eval = model.forward_train(&frames, &b0, &targets, false).unwrap();
-        let preds = model.predict_sequence(&frames, &b0).unwrap();
+        let eval = model.forward_train(&frames, &still_of(&frames), &b0, &targets, false).unwrap();
+        let preds = model.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
         assert_eq!(preds.len(), 3);
         for (t, p) in preds.iter().enumerate() {
             let want = eval
@@ -618,7 +854,7 @@ mod tests {
         // The PP* view: one frame shown three times, its backbone run once.
         let first = frames.select(1, 0);
         let repeated = first.unsqueeze(1).repeat([1, 3, 1, 1, 1]);
-        let want = model.predict_sequence(&repeated, &b0).unwrap();
+        let want = model.predict_sequence(&repeated, &still_of(&repeated), &b0, None).unwrap();
         let got = model.predict_repeated(&first, 3, &b0).unwrap();
         assert_eq!(got.len(), 3);
         for (t, (g, w)) in got.iter().zip(&want).enumerate() {
@@ -643,13 +879,14 @@ mod tests {
 
         // Wrong shapes are errors naming the argument, not panics.
         let e = model
-            .forward_train(&frames.narrow(3, 0, 50), &b0, &targets, true)
+            .forward_train(&frames.narrow(3, 0, 50), &still_of(&frames), &b0, &targets, true)
             .unwrap_err()
             .to_string();
         assert!(e.contains("frames"), "{e}");
         let e = model.step(
             &model.init_state(2),
             &frames.select(1, 0),
+            &still(2, 1).select(1, 0),
             &b0.narrow(0, 0, 1),
         );
         assert!(e.unwrap_err().to_string().contains("b0"));
@@ -657,8 +894,92 @@ mod tests {
             class: Tensor::from_slice(&[1i64, 8]),
             amodal_box: targets.amodal_box.shallow_clone(),
             mask: targets.mask.shallow_clone(),
+            depth: targets.depth.shallow_clone(),
         };
-        assert!(model.forward_train(&frames, &b0, &bad, true).is_err());
+        assert!(model.forward_train(&frames, &still_of(&frames), &b0, &bad, true).is_err());
+    }
+
+    /// A motion [B,S,3] that strafes right 0.1 m and turns left 3° per step.
+    fn moving(b: i64, steps: i64) -> Tensor {
+        let per: Vec<f32> = (0..b * steps)
+            .flat_map(|i| {
+                let t = (i % steps) as f32;
+                [0.1 * t, 0.05 * t, (3.0 * t).to_radians()]
+            })
+            .collect();
+        Tensor::from_slice(&per).view([b, steps, MOTION_DIMS])
+    }
+
+    #[test]
+    fn aligned_fusion_without_motion_is_the_replicated_first_frame() {
+        tch::manual_seed(5);
+        let cfg = config::fixture_aligned();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        assert!(model.is_aligned());
+        assert_eq!(
+            vs.variables()["gru.gates.weight"].size()[1],
+            cfg.c4_channels() + 1 + cfg.gru.hidden,
+            "the GRU reads C4 and the validity channel"
+        );
+        let (frames, b0, _) = synthetic(&cfg, &[1, 4], 3);
+        let first = frames.select(1, 0);
+        let repeated = first.unsqueeze(1).repeat([1, 3, 1, 1, 1]);
+        let _g = tch::no_grad_guard();
+        // All frames at the start pose: the warp is the identity, whatever the depth.
+        let warped = model.predict_sequence(&repeated, &still_of(&repeated), &b0, None).unwrap();
+        let unwarped = model.predict_repeated(&first, 3, &b0).unwrap();
+        for (t, (a, b)) in warped.iter().zip(&unwarped).enumerate() {
+            for (x, y) in [
+                (&a.class_probs, &b.class_probs),
+                (&a.amodal_box, &b.amodal_box),
+                (&a.mask_probs, &b.mask_probs),
+            ] {
+                assert!(x.allclose(y, 1e-5, 1e-5, false), "step {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn aligned_fusion_trains_its_depth_head_and_steps_as_it_trains() {
+        tch::manual_seed(6);
+        let cfg = config::fixture_aligned();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
+        let (frames, b0, targets) = synthetic(&cfg, &[2, 7], 3);
+        let motion = moving(2, 3);
+        let out = model.forward_train(&frames, &motion, &b0, &targets, true).unwrap();
+        let depth = out.depth_loss.as_ref().expect("a depth loss").double_value(&[]);
+        assert!(depth.is_finite() && depth >= 0.0);
+        out.losses.total.backward();
+        for name in ["depth.fc1.weight", "depth.fc2.bias", "gru.gates.weight"] {
+            let g = vs.variables()[name].grad();
+            assert!(g.abs().sum(Kind::Float).double_value(&[]) > 0.0, "{name}");
+        }
+        // Inference steps see what training saw: the eval-mode losses' logits are the
+        // incremental predictions', motion and estimated depth included.
+        let _g = tch::no_grad_guard();
+        let eval = model.forward_train(&frames, &motion, &b0, &targets, false).unwrap();
+        let preds = model.predict_sequence(&frames, &motion, &b0, None).unwrap();
+        for (t, p) in preds.iter().enumerate() {
+            let want = eval.class_logits.select(1, t as i64).softmax(-1, Kind::Float);
+            assert!(p.class_probs.allclose(&want, 1e-5, 1e-5, false), "step {t}");
+        }
+        // The warp matters once the camera moved: the same frames without motion differ after
+        // step 0, and so does another depth (the oracle's), which step 0 cannot see.
+        let still = model.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
+        let far = Tensor::full([2], 6.0, (Kind::Float, Device::Cpu));
+        let oracle = model.predict_sequence(&frames, &motion, &b0, Some(&far)).unwrap();
+        assert!(preds[0].class_probs.allclose(&still[0].class_probs, 1e-6, 1e-6, false));
+        assert!(preds[0].class_probs.allclose(&oracle[0].class_probs, 1e-6, 1e-6, false));
+        for other in [&still, &oracle] {
+            assert!(!preds[2].mask_probs.allclose(&other[2].mask_probs, 1e-5, 1e-5, false));
+        }
+        let est = model.estimate_depth(&frames.select(1, 0), &b0).unwrap().unwrap();
+        assert_eq!(est.size(), vec![2]);
+        // Wrong motion shapes are errors naming it.
+        let e = model.forward_train(&frames, &moving(2, 2), &b0, &targets, true).unwrap_err();
+        assert!(e.to_string().contains("motion"), "{e}");
     }
 
     #[test]
@@ -669,9 +990,9 @@ mod tests {
         let mut model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
         let (frames, b0, targets) = synthetic(&cfg, &[1, 4], 3);
         // Inference-mode losses, so both passes see the same (running) statistics.
-        let fp32 = model.forward_train(&frames, &b0, &targets, false).unwrap();
+        let fp32 = model.forward_train(&frames, &still_of(&frames), &b0, &targets, false).unwrap();
         model.set_precision(Precision::Bf16);
-        let bf16 = model.forward_train(&frames, &b0, &targets, false).unwrap();
+        let bf16 = model.forward_train(&frames, &still_of(&frames), &b0, &targets, false).unwrap();
         assert_eq!(bf16.losses.total.kind(), Kind::Float, "losses are fp32");
         let (a, b) = (
             fp32.losses.total.double_value(&[]),
@@ -689,7 +1010,7 @@ mod tests {
         // Incremental steps hand back fp32 predictions and state.
         let _g = tch::no_grad_guard();
         let (state, p) = model
-            .step(&model.init_state(2), &frames.select(1, 0), &b0)
+            .step(&model.init_state(2), &frames.select(1, 0), &still(2, 1).select(1, 0), &b0)
             .unwrap();
         assert_eq!(state.hidden.kind(), Kind::Float);
         assert_eq!(p.class_probs.kind(), Kind::Float);
@@ -731,7 +1052,7 @@ mod tests {
             assert_eq!(v[name].size(), shape, "{name}");
         }
         let (frames, b0, targets) = synthetic(&cfg, &[3], 2);
-        let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
+        let out = model.forward_train(&frames, &still_of(&frames), &b0, &targets, true).unwrap();
         assert!(out.losses.total.double_value(&[]).is_finite());
     }
 
@@ -751,8 +1072,8 @@ mod tests {
         let b = TemporalMaskRcnn::new(&vs2, &cfg).unwrap();
         vs2.load(&path).unwrap();
         let _g = tch::no_grad_guard();
-        let pa = a.predict_sequence(&frames, &b0).unwrap();
-        let pb = b.predict_sequence(&frames, &b0).unwrap();
+        let pa = a.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
+        let pb = b.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
         assert!(pa[1].class_probs.equal(&pb[1].class_probs));
         assert!(pa[1].mask_probs.equal(&pb[1].mask_probs));
         std::fs::remove_dir_all(&dir).ok();
@@ -794,7 +1115,7 @@ mod tests {
         let mut losses = Vec::new();
         // 100 steps reach ~300× (0.13 s a step on one idle core); the test asks for 10×.
         for _ in 0..100 {
-            let out = model.forward_train(&frames, &b0, &targets, true).unwrap();
+            let out = model.forward_train(&frames, &still_of(&frames), &b0, &targets, true).unwrap();
             opt.backward_step(&out.losses.total);
             losses.push(out.losses.total.double_value(&[]));
         }
@@ -807,7 +1128,7 @@ mod tests {
         assert!(first / last >= 10.0, "loss {first} -> {last}");
 
         let _g = tch::no_grad_guard();
-        let preds = model.predict_sequence(&frames, &b0).unwrap();
+        let preds = model.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
         let last = preds.last().unwrap();
         let got: Vec<i64> = Vec::try_from(last.class_probs.argmax(-1, false)).unwrap();
         assert_eq!(got, classes.to_vec());

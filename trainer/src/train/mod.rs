@@ -185,6 +185,12 @@ fn loader_for(
         (&opts.val_data, opts.val_instances)
     };
     let mut index = EpisodeIndex::open(dir, split, View::of(paths))?;
+    cfg.fusion
+        .check_camera(index.camera.hfov_deg, index.camera.height_m)
+        .map_err(|message| Error::InvalidConfig {
+            config: "model",
+            message,
+        })?;
     if let Some(n) = instances {
         index.truncate_instances(n);
     }
@@ -273,6 +279,7 @@ impl Task for Perception {
             None => step::accumulate(
                 &self.model,
                 step::StepInput::Frames(&frames),
+                &batch.motion,
                 &batch.b0,
                 &batch.targets,
                 micro,
@@ -284,6 +291,7 @@ impl Task for Perception {
                 step::accumulate(
                     &self.model,
                     step::StepInput::C4(&rows),
+                    &batch.motion,
                     &batch.b0,
                     &batch.targets,
                     micro,
@@ -309,6 +317,7 @@ impl Task for Perception {
             loss_class: l.class,
             loss_box: l.box_reg,
             loss_mask: l.mask,
+            loss_depth: l.depth,
             train_acc: l.acc,
             step_seconds: t0.elapsed().as_secs_f64(),
         });

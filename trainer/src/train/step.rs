@@ -18,6 +18,8 @@ pub struct StepLosses {
     pub mask: f64,
     /// Share of (episode, step) class predictions that are right.
     pub acc: f64,
+    /// The aligned fusion's depth loss (None for the paper's fusion).
+    pub depth: Option<f64>,
 }
 
 /// What a step's rows are given as: `f(start, n)` returns rows `start..start+n`.
@@ -36,6 +38,7 @@ pub enum StepInput<'a> {
 pub fn accumulate(
     model: &TemporalMaskRcnn,
     input: StepInput,
+    motion: &Tensor,
     b0: &Tensor,
     targets: &Targets,
     micro: usize,
@@ -48,19 +51,24 @@ pub fn accumulate(
         box_reg: 0.0,
         mask: 0.0,
         acc: 0.0,
+        depth: None,
     };
     for start in (0..b).step_by(micro) {
         let n = micro.min(b - start);
         let (s, k) = (start as i64, n as i64);
         let whole = n == b;
-        let (b0_i, targets_i) = if whole {
-            (b0.shallow_clone(), targets.narrow(0, k))
+        let (b0_i, motion_i, targets_i) = if whole {
+            (b0.shallow_clone(), motion.shallow_clone(), targets.narrow(0, k))
         } else {
-            (b0.narrow(0, s, k), targets.narrow(s, k))
+            (b0.narrow(0, s, k), motion.narrow(0, s, k), targets.narrow(s, k))
         };
         let out = match &input {
-            StepInput::Frames(f) => model.forward_train(&f(start, n)?, &b0_i, &targets_i, true)?,
-            StepInput::C4(f) => model.forward_train_c4(&f(start, n)?, &b0_i, &targets_i, true)?,
+            StepInput::Frames(f) => {
+                model.forward_train(&f(start, n)?, &motion_i, &b0_i, &targets_i, true)?
+            }
+            StepInput::C4(f) => {
+                model.forward_train_c4(&f(start, n)?, &motion_i, &b0_i, &targets_i, true)?
+            }
         };
         let total = out.losses.total.double_value(&[]);
         if !total.is_finite() {
@@ -95,6 +103,9 @@ pub fn accumulate(
         sum.box_reg += w * out.losses.box_reg.double_value(&[]);
         sum.mask += w * out.losses.mask.double_value(&[]);
         sum.acc += w * acc;
+        if let Some(d) = &out.depth_loss {
+            *sum.depth.get_or_insert(0.0) += w * d.double_value(&[]);
+        }
     }
     Ok(sum)
 }
@@ -136,13 +147,15 @@ mod tests {
             class: Tensor::from_slice(&[0i64, 3, 5, 7]),
             amodal_box: &b0 + Tensor::from_slice(&[-2.0f32, -1.0, 3.0, 2.0]).view([1, 4]),
             mask: Tensor::rand([b, m, m], o).ge(0.5).to_kind(Kind::Float),
+            depth: Tensor::full([b], 2.0, o),
         };
+        let motion = crate::model::still(b, s);
         let run = |micro: usize, cfg: &ModelConfig| {
             tch::manual_seed(1);
             let vs = nn::VarStore::new(Device::Cpu);
             let model = TemporalMaskRcnn::new(&vs, cfg).unwrap();
             let f = |start: usize, n: usize| Ok(frames.narrow(0, start as i64, n as i64));
-            let l = accumulate(&model, StepInput::Frames(&f), &b0, &targets, micro).unwrap();
+            let l = accumulate(&model, StepInput::Frames(&f), &motion, &b0, &targets, micro).unwrap();
             (l, grads(&vs))
         };
         let (whole, g) = run(4, &cfg);

@@ -167,7 +167,7 @@ pub fn validate(model: &TemporalMaskRcnn, loader: &Loader, device: Device) -> Re
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
         let frames = batch.input_frames(&input, device)?;
-        let preds = model.predict_sequence(&frames, &batch.b0)?;
+        let preds = model.predict_sequence(&frames, &batch.motion, &batch.b0, None)?;
         let Some(last) = preds.last() else {
             continue;
         };

@@ -32,6 +32,8 @@ pub(super) struct Worker {
     pstate: Option<State>,
     /// b_0 of the block at the perception's input size [n,4].
     b0: Tensor,
+    /// The block's poses at frame 0 (the aligned fusion's motion is relative to them).
+    start: Vec<Pose>,
 }
 
 impl Worker {
@@ -52,6 +54,7 @@ impl Worker {
             perception,
             pstate: None,
             b0: Tensor::zeros([0, 4], (Kind::Float, opts.device)),
+            start: Vec::new(),
         })
     }
 
@@ -130,12 +133,26 @@ impl Worker {
                 .collect();
             self.b0 = Tensor::from_slice(&b0).view([n, 4]).to_device(ctx.device);
             self.pstate = Some(self.perception.init_state(n));
+            self.start = jobs.iter().map(|j| j.pose).collect();
         }
+        if self.start.len() != jobs.len() {
+            return Err(Error::Env(format!(
+                "a block of {} episodes after a reset of {}",
+                jobs.len(),
+                self.start.len()
+            )));
+        }
+        let motion: Vec<f32> = jobs
+            .iter()
+            .zip(&self.start)
+            .flat_map(|(j, s)| crate::model::align::relative_motion(s, &j.pose))
+            .collect();
+        let motion = Tensor::from_slice(&motion).view([n, crate::model::align::MOTION_DIMS]);
         let state = self
             .pstate
             .take()
             .ok_or_else(|| Error::Env("step before reset".into()))?;
-        let (state, pred) = self.perception.step(&state, &x, &self.b0)?;
+        let (state, pred) = self.perception.step(&state, &x, &motion, &self.b0)?;
         self.pstate = Some(state);
         let rows = rows_on_canvas(&pred, &input, &ctx.canvas)?;
         let scores = rows
