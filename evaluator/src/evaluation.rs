@@ -61,4 +61,7 @@ pub struct Computed {
     /// The copy baselines on the evaluated split (None without training instances to take
     /// the most frequent class from).
     pub baselines: Option<crate::baselines::CopyBaselines>,
+    /// The moving rows' within-model controls split by path type (turning or translating;
+    /// `path_types`), of the seed-averaged model.
+    pub typed_controls: Vec<crate::path_types::TypedControl>,
 }

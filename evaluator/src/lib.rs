@@ -17,6 +17,7 @@ pub mod figures;
 pub mod latex;
 pub mod metrics;
 pub mod paper_figures;
+pub mod path_types;
 pub mod predictions;
 pub mod protocol;
 pub mod results;

@@ -544,7 +544,7 @@ pub fn pair(a: &RowScores, b: &RowScores, step: u32, bs: &Bootstrap) -> PairResu
 
 /// Paired differences `a − b` over the instances both score sets hold, per (metric, Table 1
 /// group), with their bootstrap intervals (the resampling stream named by `label`).
-fn paired_cells(
+pub(crate) fn paired_cells(
     sa: &StepScores,
     sb: &StepScores,
     label: &str,

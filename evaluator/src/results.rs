@@ -66,6 +66,13 @@ pub fn write_all(dir: &Path, c: &Computed, paths: &PathSet) -> Result<Vec<PathBu
         report.push_str("\n## Copy baselines\n\n");
         report.push_str(&b.to_markdown());
     }
+    if !c.typed_controls.is_empty() {
+        let path = dir.join("controls_by_path.json");
+        let text = format!("{:#}\n", crate::path_types::json(&c.typed_controls));
+        write_atomic(&path, text.as_bytes())?;
+        files.push(path);
+        report.push_str(&crate::path_types::markdown(&c.typed_controls));
+    }
     let path = dir.join("report.md");
     write_atomic(&path, report.as_bytes())?;
     files.push(path);

@@ -5,6 +5,7 @@ use crate::bootstrap::Bootstrap;
 use crate::error::{Error, Result};
 use crate::evaluation::{Computed, Evaluation};
 use crate::paper_figures::{PathSet, load_trajectories};
+use crate::path_types::{self, PathType, PathTypes};
 use crate::predictions::{SplitTruth, load_truth, score_records};
 use crate::protocol::{self, DEFAULT_PAIRS, RowName};
 use evr_core::categories::Category;
@@ -12,6 +13,7 @@ use evr_core::profile::Split;
 use evr_core::shards::manifest::sha256_file;
 use evr_core::shards::{MANIFEST_FILE, Manifest, PathKind, PredictionRecord, read_file};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The run file's name inside a run directory.
@@ -271,6 +273,11 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
     let seeds = spec.rows.first().map_or(1, |r| r.other_seeds.len() + 1);
     let mut per_seed: Vec<Vec<protocol::RowScores>> = vec![Vec::new(); seeds];
     let mut confusions = Vec::new();
+    // The episodes' path types of the split rows, loaded once per source (dataset, rollout).
+    let mut types = PathTypes::new();
+    let mut typed_sources: Vec<PathBuf> = Vec::new();
+    let mut typed_per_seed: BTreeMap<(RowName, PathType), Vec<(protocol::RowScores, usize)>> =
+        BTreeMap::new();
     for r in &spec.rows {
         let mut confusion = crate::confusion::Confusion::default();
         for (k, table) in r.tables().enumerate() {
@@ -284,7 +291,24 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
             let s = score_records(table, &records, &t)?;
             drop(records);
             confusion.add(&s, &t, step);
-            per_seed[k].push(protocol::row_scores(r.row, table, &s, &t, last_step)?);
+            let scores = protocol::row_scores(r.row, table, &s, &t, last_step)?;
+            let source = match r.row.test_paths() {
+                evr_core::view::Paths::Active => spec.rollout.clone(),
+                _ => Some(spec.data.clone()),
+            };
+            let split_row = path_types::SPLIT_ROWS.iter().any(|(a, _)| *a == r.row);
+            if let (true, Some(dir)) = (split_row, source) {
+                if !typed_sources.contains(&dir) {
+                    let m = Manifest::load_dir(&dir)?;
+                    path_types::load_path_types(&dir, &m, t.split, &mut types)?;
+                    typed_sources.push(dir);
+                }
+                for ty in PathType::ALL {
+                    let typed = path_types::typed_scores(r.row, &s, &scores, &types, ty);
+                    typed_per_seed.entry((r.row, ty)).or_default().push(typed);
+                }
+            }
+            per_seed[k].push(scores);
             if k == 0 {
                 // The episode-level scores file and the figures keep the first seed's tables.
                 scored.push((r.row, s));
@@ -331,8 +355,17 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
     let baselines = majority_class(&manifest, &spec.data)?
         .map(|c| crate::baselines::copy_baselines(&truth, c))
         .transpose()?;
+    let mut typed = BTreeMap::new();
+    for (key, seeds) in typed_per_seed {
+        let episodes = seeds.first().map_or(0, |s| s.1);
+        let scores: Vec<_> = seeds.into_iter().map(|s| s.0).collect();
+        typed.insert(key, (crate::seeds::mean_over_seeds(&scores)?, episodes));
+    }
+    let typed_controls =
+        path_types::typed_controls(&typed, &row_scores, evaluation.step, &spec.bootstrap);
     Ok(Computed {
         evaluation,
+        typed_controls,
         scored,
         truth,
         confusions,
