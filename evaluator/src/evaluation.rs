@@ -64,4 +64,7 @@ pub struct Computed {
     /// The moving rows' within-model controls split by path type (turning or translating;
     /// `path_types`), of the seed-averaged model.
     pub typed_controls: Vec<crate::path_types::TypedControl>,
+    /// The policy's return on test against random and shortest paths (with `rows.json`'s
+    /// `reward` weights and the rows present).
+    pub policy_reward: Option<crate::policy_reward::PolicyReward>,
 }

@@ -315,6 +315,7 @@ mod tests {
                 loss_class: 1.0,
                 loss_box: 1.0,
                 loss_mask: 1.0,
+                loss_depth: None,
                 train_acc: 0.5,
                 step_seconds: 0.1,
             });

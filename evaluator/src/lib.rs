@@ -18,6 +18,7 @@ pub mod latex;
 pub mod metrics;
 pub mod paper_figures;
 pub mod path_types;
+pub mod policy_reward;
 pub mod predictions;
 pub mod protocol;
 pub mod results;

@@ -66,6 +66,13 @@ pub fn write_all(dir: &Path, c: &Computed, paths: &PathSet) -> Result<Vec<PathBu
         report.push_str("\n## Copy baselines\n\n");
         report.push_str(&b.to_markdown());
     }
+    if let Some(p) = &c.policy_reward {
+        let path = dir.join("policy_reward.json");
+        let text = format!("{:#}\n", crate::policy_reward::json(p));
+        write_atomic(&path, text.as_bytes())?;
+        files.push(path);
+        report.push_str(&crate::policy_reward::markdown(p));
+    }
     if !c.typed_controls.is_empty() {
         let path = dir.join("controls_by_path.json");
         let text = format!("{:#}\n", crate::path_types::json(&c.typed_controls));

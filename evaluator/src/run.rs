@@ -41,6 +41,10 @@ pub struct RunFile {
     /// Interval settings (left out when they are [`Bootstrap::default`]).
     #[serde(default, skip_serializing_if = "is_default")]
     pub bootstrap: Bootstrap,
+    /// The policy's reward weights, for its return on test (`policy_reward`); absent: not
+    /// reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reward: Option<crate::policy_reward::RewardWeights>,
 }
 
 fn is_default(b: &Bootstrap) -> bool {
@@ -140,6 +144,8 @@ pub struct RunSpec {
     pub pairs: Vec<(RowName, RowName)>,
     /// Interval settings.
     pub bootstrap: Bootstrap,
+    /// The policy's reward weights, if `rows.json` names them.
+    pub reward: Option<crate::policy_reward::RewardWeights>,
     /// The rollout directory (`evr rollout`) whose active paths the action and distance
     /// figures show, if any (resolved against the run directory).
     pub rollout: Option<PathBuf>,
@@ -238,6 +244,7 @@ pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> 
         pairs,
         bootstrap: f.bootstrap,
         rollout: f.rollout.map(|r| dir.join(r)),
+        reward: f.reward,
     })
 }
 
@@ -363,9 +370,13 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
     }
     let typed_controls =
         path_types::typed_controls(&typed, &row_scores, evaluation.step, &spec.bootstrap);
+    let policy_reward = spec.reward.and_then(|w| {
+        crate::policy_reward::policy_reward(&row_scores, evaluation.step, &w, &spec.bootstrap)
+    });
     Ok(Computed {
         evaluation,
         typed_controls,
+        policy_reward,
         scored,
         truth,
         confusions,
@@ -622,6 +633,7 @@ mod tests {
             ],
             pairs: None,
             bootstrap: Bootstrap::default(),
+            reward: None,
         };
         let path = write_run(&dir, &f).unwrap();
         assert_eq!(path, dir.join(RUN_FILE));

@@ -391,6 +391,12 @@ impl Run<'_> {
             }
         }
         let predicted = nodes.len() - first_prediction;
+        let w = evr_trainer::policy::config::PolicyConfig::load(self.o.policy_config())?.reward;
+        let reward = Some(evr_evaluator::policy_reward::RewardWeights {
+            class: w.class,
+            box_iou: w.box_iou,
+            mask_iou: w.mask_iou,
+        });
         write_run(
             &self.o.out,
             &RunFile {
@@ -399,6 +405,7 @@ impl Run<'_> {
                 rows,
                 pairs: None,
                 bootstrap: Default::default(),
+                reward,
             },
         )?;
         if let Some(rows) = oracle_rows {
@@ -410,6 +417,7 @@ impl Run<'_> {
                     rows,
                     pairs: None,
                     bootstrap: Default::default(),
+                    reward,
                 },
             )?;
         }
