@@ -302,6 +302,7 @@ fn a_tiny_model_overfits_real_episodes_and_predicts_them() {
                 threads: 1,
                 batch: 3,
                 instances: Some(4),
+                oracle_depth: false,
             })
             .collect()
     };

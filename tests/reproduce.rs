@@ -89,7 +89,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         !table.contains("AP/PP*"),
         "the control row stays out of Table 1"
     );
-    // The within-model controls: both moving gains at equal frames and the four moving rows'
+    // The within-model controls: the three moving gains at equal frames and the four moving rows'
     // step T − step 0, each with finite numbers.
     let controls = metrics["controls"].as_array().unwrap();
     let labels: Vec<&str> = controls
@@ -100,6 +100,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         labels,
         [
             "SP/SP - SP/PP*",
+            "SP/RP - SP/PP*",
             "AP/AP - AP/PP*",
             "SP/RP: step 10 - step 0",
             "SP/SP: step 10 - step 0",
@@ -111,7 +112,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
     for c in controls {
         collect_finite(&c["difference"], &mut numbers);
     }
-    assert!(numbers >= 6 * 4, "only {numbers} numbers in the controls");
+    assert!(numbers >= 7 * 4, "only {numbers} numbers in the controls");
     assert_eq!(metrics["control_rows"][0]["name"], "AP/PP*");
     let tex = std::fs::read_to_string(results.join("table1_controls.tex")).unwrap();
     assert!(tex.contains("AP/AP $-$ AP/PP*"), "{tex}");

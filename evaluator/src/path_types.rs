@@ -12,8 +12,7 @@ use crate::bootstrap::Bootstrap;
 use crate::error::Result;
 use crate::predictions::ScoredStep;
 use crate::protocol::{
-    ControlKind, ControlResult, InstanceScore, Metric, RowName, RowScores, StepScores,
-    paired_cells,
+    ControlKind, ControlResult, InstanceScore, Metric, RowName, RowScores, StepScores, paired_cells,
 };
 use arrow_array::{Array, ListArray, StringArray, UInt8Array, UInt32Array};
 use evr_core::actions::Action;
@@ -75,9 +74,8 @@ pub fn load_path_types(
         let reader = ShardReader::<EpisodeRecord>::open(&path)?;
         for g in 0..reader.info().row_groups {
             for batch in reader.read_group_columns(g, &COLUMNS)? {
-                let bad = |m: &str| {
-                    evr_core::Error::shard(&path, None, format!("row group {g}: {m}"))
-                };
+                let bad =
+                    |m: &str| evr_core::Error::shard(&path, None, format!("row group {g}: {m}"));
                 let col = |name: &str| batch.column_by_name(name).ok_or_else(|| bad(name));
                 let ids = col("instance_id")?
                     .as_any()
@@ -291,9 +289,10 @@ pub fn json(controls: &[TypedControl]) -> serde_json::Value {
             for m in Metric::ALL {
                 let mut groups = serde_json::Map::new();
                 for g in crate::protocol::Group::TABLE {
-                    let v = c.control.cells.get(&(m, g)).map_or(serde_json::Value::Null, |e| {
-                        serde_json::json!({"n": e.n, "mean": e.mean, "ci95": [e.lo, e.hi]})
-                    });
+                    let v = c.control.cells.get(&(m, g)).map_or(
+                        serde_json::Value::Null,
+                        |e| serde_json::json!({"n": e.n, "mean": e.mean, "ci95": [e.lo, e.hi]}),
+                    );
                     groups.insert(g.name().into(), v);
                 }
                 metrics.insert(m.key().into(), groups.into());

@@ -80,7 +80,11 @@ pub fn policy_reward(
     w: &RewardWeights,
     bs: &Bootstrap,
 ) -> Option<PolicyReward> {
-    let of = |r: RowName| rows.iter().find(|s| s.row == r).map(|s| returns(s, step, w));
+    let of = |r: RowName| {
+        rows.iter()
+            .find(|s| s.row == r)
+            .map(|s| returns(s, step, w))
+    };
     let learned = of(RowName::SpAp)?;
     let mut out = PolicyReward {
         weights: *w,
@@ -204,8 +208,15 @@ mod tests {
         assert_eq!(p.pairs.len(), 1);
         assert!((p.pairs[0].1.mean - 2.1).abs() < 1e-9);
         let md = markdown(&p);
-        assert!(md.contains("shortest (SP/SP)") && md.contains("+2.100"), "{md}");
-        assert!(json(&p)["learned_minus"]["SP/SP"]["mean"].as_f64().is_some());
+        assert!(
+            md.contains("shortest (SP/SP)") && md.contains("+2.100"),
+            "{md}"
+        );
+        assert!(
+            json(&p)["learned_minus"]["SP/SP"]["mean"]
+                .as_f64()
+                .is_some()
+        );
         // Without the learned paths there is nothing to report.
         assert!(policy_reward(&rows[1..], 1, &w, &Bootstrap::default()).is_none());
     }

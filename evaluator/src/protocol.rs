@@ -620,8 +620,10 @@ pub struct ControlResult {
 }
 
 /// The moving-gain controls at equal frame count: (moving row, its model on frame 0 replicated).
-pub const MOVING_CONTROLS: [(RowName, RowName); 2] = [
+/// SP/RP − SP/PP* asks the paper's "even random moves help" of one model.
+pub const MOVING_CONTROLS: [(RowName, RowName); 3] = [
     (RowName::SpSp, RowName::SpPpStar),
+    (RowName::SpRp, RowName::SpPpStar),
     (RowName::ApAp, RowName::ApPpStar),
 ];
 

@@ -280,6 +280,14 @@ struct Run<'a> {
     oracle: bool,
 }
 
+/// What step 5 predicts: the rows of `rows.json`, those of the oracle's (the aligned fusion
+/// only) and the tables not made yet (seed k, row, options).
+struct Predictions {
+    rows: Vec<RunRow>,
+    oracle_rows: Option<Vec<RunRow>>,
+    jobs: Vec<(usize, RowName, PredictOptions)>,
+}
+
 /// Where the oracle bound's `rows.json`, predictions and results go, under `OUT`.
 const ORACLE_DIR: &str = "oracle";
 
@@ -351,7 +359,11 @@ impl Run<'_> {
                 add(&mut nodes, Job::Train(TrainRun::Ap, k), after)
             })
             .collect();
-        let (rows, oracle_rows, predictions) = self.predictions();
+        let Predictions {
+            rows,
+            oracle_rows,
+            jobs: predictions,
+        } = self.predictions();
         let first_prediction = nodes.len();
         for (k, row, p) in predictions {
             let mut after = vec![match row.train_run() {
@@ -558,14 +570,7 @@ impl Run<'_> {
     /// moving rows predicted at the true depth into `oracle/`, the others shared). The rows,
     /// their models and views are the evaluator's (`RowName::def`); the active paths are the
     /// policy's, in its test rollout.
-    #[allow(clippy::type_complexity)]
-    fn predictions(
-        &self,
-    ) -> (
-        Vec<RunRow>,
-        Option<Vec<RunRow>>,
-        Vec<(usize, RowName, PredictOptions)>,
-    ) {
+    fn predictions(&self) -> Predictions {
         let (o, data) = (self.o, &self.o.out);
         let test_roll = o.rollout_dir(Split::Test);
         let mut rows = Vec::new();
@@ -586,8 +591,8 @@ impl Run<'_> {
                 let folder = self.seeds.predictions(k).join(row.predictions_dir());
                 let file = format!("{name}-00000.parquet");
                 let job = |out: PathBuf, oracle_depth: bool| {
-                    let done = out.join(format!("{name}.json")).is_file()
-                        && out.join(&file).is_file();
+                    let done =
+                        out.join(format!("{name}.json")).is_file() && out.join(&file).is_file();
                     (!done).then(|| PredictOptions {
                         model: o.seed_run(row.train_run(), &self.seeds, k),
                         data: dir.to_path_buf(),
@@ -616,7 +621,11 @@ impl Run<'_> {
             rows.push(RunRow::seeds(row, tables));
             oracle_rows.push(RunRow::seeds(row, oracle_tables));
         }
-        (rows, self.oracle.then_some(oracle_rows), jobs)
+        Predictions {
+            rows,
+            oracle_rows: self.oracle.then_some(oracle_rows),
+            jobs,
+        }
     }
 }
 

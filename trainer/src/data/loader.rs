@@ -9,8 +9,8 @@
 use super::frames::{FrameBuffer, FramePool};
 use super::{EpisodeIndex, Paths};
 use crate::data::mask_targets::MaskTargets;
-use crate::model::{Targets, align};
 use crate::model::config::{InputConfig, ModelConfig};
+use crate::model::{Targets, align};
 use crate::{Error, Result};
 use evr_core::bbox::PixelBox;
 use evr_core::mask::Mask;

@@ -191,7 +191,10 @@ mod tests {
         // Yaw 90 faces −x; its right is −z.
         let start = Pose::new(1.0, 2.0, 90.0);
         let m = relative_motion(&start, &Pose::new(0.0, 1.5, 120.0));
-        assert!((m[0] - 0.5).abs() < 1e-6 && (m[1] - 1.0).abs() < 1e-6, "{m:?}");
+        assert!(
+            (m[0] - 0.5).abs() < 1e-6 && (m[1] - 1.0).abs() < 1e-6,
+            "{m:?}"
+        );
         assert!((m[2] - 30f32.to_radians()).abs() < 1e-6);
         let m = relative_motion(&start, &Pose::new(1.0, 2.0, 80.0));
         assert!(m[0].abs() < 1e-6 && m[1].abs() < 1e-6 && (m[2] + 10f32.to_radians()).abs() < 1e-6);
@@ -265,7 +268,10 @@ mod tests {
             step(0.5, -0.25, 30.0),
         ];
         let n = poses.len() as i64;
-        let motion: Vec<f32> = poses.iter().flat_map(|p| relative_motion(&start, p)).collect();
+        let motion: Vec<f32> = poses
+            .iter()
+            .flat_map(|p| relative_motion(&start, p))
+            .collect();
         let got = k.transfer_boxes(
             &Tensor::from_slice(&b0).view([1, 4]).expand([n, 4], false),
             &Tensor::full([n], f64::from(d), (Kind::Float, Device::Cpu)),
@@ -276,7 +282,11 @@ mod tests {
             let want = bbox(p);
             for c in 0..4 {
                 let e = (got[i * 4 + c] - want[c]).abs();
-                assert!(e < 1.0, "pose {p}: {:?} vs {want:?}", &got[i * 4..i * 4 + 4]);
+                assert!(
+                    e < 1.0,
+                    "pose {p}: {:?} vs {want:?}",
+                    &got[i * 4..i * 4 + 4]
+                );
             }
         }
     }

@@ -72,7 +72,8 @@ impl FusionConfig {
                 camera_height_m: c,
                 ..
             } => {
-                if (h - f64::from(hfov_deg)).abs() > 1e-3 || (c - f64::from(height_m)).abs() > 1e-3 {
+                if (h - f64::from(hfov_deg)).abs() > 1e-3 || (c - f64::from(height_m)).abs() > 1e-3
+                {
                     return Err(format!(
                         "the aligned fusion was built for a {h}° camera {c} m high, the data's is {hfov_deg}° at {height_m} m"
                     ));
@@ -363,7 +364,7 @@ impl ModelConfig {
                     format!("{camera_height_m} must be in (0, 100)"),
                 );
             }
-            if !(depth_weight >= 0.0 && depth_weight <= 100.0) {
+            if !(0.0..=100.0).contains(&depth_weight) {
                 return bad(
                     "fusion.depth_weight",
                     format!("{depth_weight} must be in [0, 100]"),

@@ -53,16 +53,29 @@ impl DepthHead {
     pub fn log_depth(&self, rois: &Tensor, geometry: &Tensor) -> Tensor {
         let pooled = rois.mean_dim([2i64, 3].as_slice(), false, rois.kind());
         let x = Tensor::cat(&[pooled, geometry.to_kind(rois.kind())], 1);
-        self.fc2.forward(&self.fc1.forward(&x).relu()).squeeze_dim(1)
+        self.fc2
+            .forward(&self.fc1.forward(&x).relu())
+            .squeeze_dim(1)
     }
 }
 
 /// The geometric inputs of boxes `b0` [N,4] (model-input pixels): centre and log size relative
 /// to the image, and the log of the ground-contact depth of the bottom edge (a bottom edge at
 /// or above the horizon is clamped to 10 px below it).
-pub fn geometry(b0: &Tensor, k: &Intrinsics, width: i64, height: i64, camera_height_m: f64) -> Tensor {
+pub fn geometry(
+    b0: &Tensor,
+    k: &Intrinsics,
+    width: i64,
+    height: i64,
+    camera_height_m: f64,
+) -> Tensor {
     let b0 = b0.to_kind(Kind::Float);
-    let (x0, y0, x1, y1) = (b0.select(1, 0), b0.select(1, 1), b0.select(1, 2), b0.select(1, 3));
+    let (x0, y0, x1, y1) = (
+        b0.select(1, 0),
+        b0.select(1, 1),
+        b0.select(1, 2),
+        b0.select(1, 3),
+    );
     let (w, h) = (width as f64, height as f64);
     let cx = (&x0 + &x1) / (2.0 * w) - 0.5;
     let cy = (&y0 + &y1) / (2.0 * h) - 0.5;
@@ -101,7 +114,13 @@ mod tests {
         assert!((ground - 3.0).abs() < 1e-3, "{ground}");
         // A bottom edge above the horizon stays finite.
         let b = Tensor::from_slice(&[50.0f32, 10.0, 70.0, 20.0]).view([1, 4]);
-        assert!(geometry(&b, &k, 120, 96, 1.2).isfinite().all().int64_value(&[]) == 1);
+        assert!(
+            geometry(&b, &k, 120, 96, 1.2)
+                .isfinite()
+                .all()
+                .int64_value(&[])
+                == 1
+        );
     }
 
     #[test]

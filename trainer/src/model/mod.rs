@@ -21,9 +21,9 @@ pub mod roi;
 
 use crate::precision::Precision;
 use crate::{Error, Result};
+use align::{Intrinsics, MOTION_DIMS};
 use backbone::{LoadReport, ResNetC4};
 use box_coder::BoxCoder;
-use align::{Intrinsics, MOTION_DIMS};
 use config::{FusionConfig, InputConfig, ModelConfig};
 use conv_gru::ConvGru;
 use depth::DepthHead;
@@ -322,7 +322,7 @@ impl TemporalMaskRcnn {
         Self::check_motion(motion, &[b, steps])?;
         let frames = frames.to_device(self.device);
         let (h, w) = (self.cfg.input.height, self.cfg.input.width);
-        self.losses_on(b, steps, motion, b0, targets, train, || {
+        self.losses_on(motion, b0, targets, train, || {
             // One backbone pass over all B·(T+1) frames (BatchNorm statistics over all of them).
             let x = backbone::normalize(&frames.reshape([b * steps, 3, h, w]));
             self.backbone.forward(&x, train)
@@ -370,24 +370,22 @@ impl TemporalMaskRcnn {
         self.check_targets(b, steps, b0, targets)?;
         Self::check_motion(motion, &[b, steps])?;
         let c4 = c4.to_device(self.device);
-        self.losses_on(b, steps, motion, b0, targets, train, || {
+        self.losses_on(motion, b0, targets, train, || {
             c4.reshape([b * steps, c, h, w])
         })
     }
 
-    /// The losses of B episodes of S steps whose C4 maps [B·S,C4,h,w] `c4` gives (computed
-    /// inside the run's precision).
-    #[allow(clippy::too_many_arguments)]
+    /// The losses of B episodes of S steps (moved by `motion` [B,S,3], checked) whose C4 maps
+    /// [B·S,C4,h,w] `c4` gives (computed inside the run's precision).
     fn losses_on(
         &self,
-        b: i64,
-        steps: i64,
         motion: &Tensor,
         b0: &Tensor,
         targets: &Targets,
         train: bool,
         c4: impl FnOnce() -> Tensor,
     ) -> Result<TrainOutput> {
+        let (b, steps) = (motion.size()[0], motion.size()[1]);
         let first = self.cfg.loss.first_step as i64;
         let dev = self.device;
         let b0 = b0.to_device(dev).to_kind(Kind::Float);
@@ -406,7 +404,10 @@ impl TemporalMaskRcnn {
                     .narrow(1, first, used)
                     .reshape([b * used, self.gru.hidden, cs[2], cs[3]]);
             let rep = |t: &Tensor| t.repeat_interleave_self_int(used, 0, None::<i64>);
-            Ok((self.heads(&fused, &rep(&b0), &rep(&amodal), train)?, log_depth))
+            Ok((
+                self.heads(&fused, &rep(&b0), &rep(&amodal), train)?,
+                log_depth,
+            ))
         })??;
         let out = out.to_float();
         let deltas = self.coder.encode(&amodal, &b0);
@@ -452,7 +453,9 @@ impl TemporalMaskRcnn {
             }
         };
         let d = d.repeat_interleave_self_int(steps, 0, None::<i64>);
-        let m = motion.to_device(self.device).reshape([b * steps, MOTION_DIMS]);
+        let m = motion
+            .to_device(self.device)
+            .reshape([b * steps, MOTION_DIMS]);
         Ok((align::warp(c4, &m, &d, &a.k, C4_STRIDE), log_depth))
     }
 
@@ -832,15 +835,21 @@ mod tests {
         let vs = nn::VarStore::new(Device::Cpu);
         let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
         let (frames, b0, targets) = synthetic(&cfg, &[1, 4], 3);
-        let out = model.forward_train(&frames, &still_of(&frames), &b0, &targets, true).unwrap();
+        let out = model
+            .forward_train(&frames, &still_of(&frames), &b0, &targets, true)
+            .unwrap();
         assert_eq!(out.class_logits.size(), vec![2, 3, CLASSES]);
         assert_eq!(out.losses.per_step.size(), vec![3]);
         assert!(out.losses.total.double_value(&[]).is_finite());
 
         // Eval-mode forward over the sequence equals feeding the frames one by one.
         let _g = tch::no_grad_guard();
-        let eval = model.forward_train(&frames, &still_of(&frames), &b0, &targets, false).unwrap();
-        let preds = model.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
+        let eval = model
+            .forward_train(&frames, &still_of(&frames), &b0, &targets, false)
+            .unwrap();
+        let preds = model
+            .predict_sequence(&frames, &still_of(&frames), &b0, None)
+            .unwrap();
         assert_eq!(preds.len(), 3);
         for (t, p) in preds.iter().enumerate() {
             let want = eval
@@ -854,7 +863,9 @@ mod tests {
         // The PP* view: one frame shown three times, its backbone run once.
         let first = frames.select(1, 0);
         let repeated = first.unsqueeze(1).repeat([1, 3, 1, 1, 1]);
-        let want = model.predict_sequence(&repeated, &still_of(&repeated), &b0, None).unwrap();
+        let want = model
+            .predict_sequence(&repeated, &still_of(&repeated), &b0, None)
+            .unwrap();
         let got = model.predict_repeated(&first, 3, &b0).unwrap();
         assert_eq!(got.len(), 3);
         for (t, (g, w)) in got.iter().zip(&want).enumerate() {
@@ -879,7 +890,13 @@ mod tests {
 
         // Wrong shapes are errors naming the argument, not panics.
         let e = model
-            .forward_train(&frames.narrow(3, 0, 50), &still_of(&frames), &b0, &targets, true)
+            .forward_train(
+                &frames.narrow(3, 0, 50),
+                &still_of(&frames),
+                &b0,
+                &targets,
+                true,
+            )
             .unwrap_err()
             .to_string();
         assert!(e.contains("frames"), "{e}");
@@ -896,7 +913,11 @@ mod tests {
             mask: targets.mask.shallow_clone(),
             depth: targets.depth.shallow_clone(),
         };
-        assert!(model.forward_train(&frames, &still_of(&frames), &b0, &bad, true).is_err());
+        assert!(
+            model
+                .forward_train(&frames, &still_of(&frames), &b0, &bad, true)
+                .is_err()
+        );
     }
 
     /// A motion [B,S,3] that strafes right 0.1 m and turns left 3° per step.
@@ -927,7 +948,9 @@ mod tests {
         let repeated = first.unsqueeze(1).repeat([1, 3, 1, 1, 1]);
         let _g = tch::no_grad_guard();
         // All frames at the start pose: the warp is the identity, whatever the depth.
-        let warped = model.predict_sequence(&repeated, &still_of(&repeated), &b0, None).unwrap();
+        let warped = model
+            .predict_sequence(&repeated, &still_of(&repeated), &b0, None)
+            .unwrap();
         let unwarped = model.predict_repeated(&first, 3, &b0).unwrap();
         for (t, (a, b)) in warped.iter().zip(&unwarped).enumerate() {
             for (x, y) in [
@@ -948,8 +971,14 @@ mod tests {
         let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
         let (frames, b0, targets) = synthetic(&cfg, &[2, 7], 3);
         let motion = moving(2, 3);
-        let out = model.forward_train(&frames, &motion, &b0, &targets, true).unwrap();
-        let depth = out.depth_loss.as_ref().expect("a depth loss").double_value(&[]);
+        let out = model
+            .forward_train(&frames, &motion, &b0, &targets, true)
+            .unwrap();
+        let depth = out
+            .depth_loss
+            .as_ref()
+            .expect("a depth loss")
+            .double_value(&[]);
         assert!(depth.is_finite() && depth >= 0.0);
         out.losses.total.backward();
         for name in ["depth.fc1.weight", "depth.fc2.bias", "gru.gates.weight"] {
@@ -959,26 +988,52 @@ mod tests {
         // Inference steps see what training saw: the eval-mode losses' logits are the
         // incremental predictions', motion and estimated depth included.
         let _g = tch::no_grad_guard();
-        let eval = model.forward_train(&frames, &motion, &b0, &targets, false).unwrap();
+        let eval = model
+            .forward_train(&frames, &motion, &b0, &targets, false)
+            .unwrap();
         let preds = model.predict_sequence(&frames, &motion, &b0, None).unwrap();
         for (t, p) in preds.iter().enumerate() {
-            let want = eval.class_logits.select(1, t as i64).softmax(-1, Kind::Float);
+            let want = eval
+                .class_logits
+                .select(1, t as i64)
+                .softmax(-1, Kind::Float);
             assert!(p.class_probs.allclose(&want, 1e-5, 1e-5, false), "step {t}");
         }
         // The warp matters once the camera moved: the same frames without motion differ after
         // step 0, and so does another depth (the oracle's), which step 0 cannot see.
-        let still = model.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
+        let still = model
+            .predict_sequence(&frames, &still_of(&frames), &b0, None)
+            .unwrap();
         let far = Tensor::full([2], 6.0, (Kind::Float, Device::Cpu));
-        let oracle = model.predict_sequence(&frames, &motion, &b0, Some(&far)).unwrap();
-        assert!(preds[0].class_probs.allclose(&still[0].class_probs, 1e-6, 1e-6, false));
-        assert!(preds[0].class_probs.allclose(&oracle[0].class_probs, 1e-6, 1e-6, false));
+        let oracle = model
+            .predict_sequence(&frames, &motion, &b0, Some(&far))
+            .unwrap();
+        assert!(
+            preds[0]
+                .class_probs
+                .allclose(&still[0].class_probs, 1e-6, 1e-6, false)
+        );
+        assert!(
+            preds[0]
+                .class_probs
+                .allclose(&oracle[0].class_probs, 1e-6, 1e-6, false)
+        );
         for other in [&still, &oracle] {
-            assert!(!preds[2].mask_probs.allclose(&other[2].mask_probs, 1e-5, 1e-5, false));
+            assert!(
+                !preds[2]
+                    .mask_probs
+                    .allclose(&other[2].mask_probs, 1e-5, 1e-5, false)
+            );
         }
-        let est = model.estimate_depth(&frames.select(1, 0), &b0).unwrap().unwrap();
+        let est = model
+            .estimate_depth(&frames.select(1, 0), &b0)
+            .unwrap()
+            .unwrap();
         assert_eq!(est.size(), vec![2]);
         // Wrong motion shapes are errors naming it.
-        let e = model.forward_train(&frames, &moving(2, 2), &b0, &targets, true).unwrap_err();
+        let e = model
+            .forward_train(&frames, &moving(2, 2), &b0, &targets, true)
+            .unwrap_err();
         assert!(e.to_string().contains("motion"), "{e}");
     }
 
@@ -990,9 +1045,13 @@ mod tests {
         let mut model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
         let (frames, b0, targets) = synthetic(&cfg, &[1, 4], 3);
         // Inference-mode losses, so both passes see the same (running) statistics.
-        let fp32 = model.forward_train(&frames, &still_of(&frames), &b0, &targets, false).unwrap();
+        let fp32 = model
+            .forward_train(&frames, &still_of(&frames), &b0, &targets, false)
+            .unwrap();
         model.set_precision(Precision::Bf16);
-        let bf16 = model.forward_train(&frames, &still_of(&frames), &b0, &targets, false).unwrap();
+        let bf16 = model
+            .forward_train(&frames, &still_of(&frames), &b0, &targets, false)
+            .unwrap();
         assert_eq!(bf16.losses.total.kind(), Kind::Float, "losses are fp32");
         let (a, b) = (
             fp32.losses.total.double_value(&[]),
@@ -1010,7 +1069,12 @@ mod tests {
         // Incremental steps hand back fp32 predictions and state.
         let _g = tch::no_grad_guard();
         let (state, p) = model
-            .step(&model.init_state(2), &frames.select(1, 0), &still(2, 1).select(1, 0), &b0)
+            .step(
+                &model.init_state(2),
+                &frames.select(1, 0),
+                &still(2, 1).select(1, 0),
+                &b0,
+            )
             .unwrap();
         assert_eq!(state.hidden.kind(), Kind::Float);
         assert_eq!(p.class_probs.kind(), Kind::Float);
@@ -1052,7 +1116,9 @@ mod tests {
             assert_eq!(v[name].size(), shape, "{name}");
         }
         let (frames, b0, targets) = synthetic(&cfg, &[3], 2);
-        let out = model.forward_train(&frames, &still_of(&frames), &b0, &targets, true).unwrap();
+        let out = model
+            .forward_train(&frames, &still_of(&frames), &b0, &targets, true)
+            .unwrap();
         assert!(out.losses.total.double_value(&[]).is_finite());
     }
 
@@ -1072,8 +1138,12 @@ mod tests {
         let b = TemporalMaskRcnn::new(&vs2, &cfg).unwrap();
         vs2.load(&path).unwrap();
         let _g = tch::no_grad_guard();
-        let pa = a.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
-        let pb = b.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
+        let pa = a
+            .predict_sequence(&frames, &still_of(&frames), &b0, None)
+            .unwrap();
+        let pb = b
+            .predict_sequence(&frames, &still_of(&frames), &b0, None)
+            .unwrap();
         assert!(pa[1].class_probs.equal(&pb[1].class_probs));
         assert!(pa[1].mask_probs.equal(&pb[1].mask_probs));
         std::fs::remove_dir_all(&dir).ok();
@@ -1115,7 +1185,9 @@ mod tests {
         let mut losses = Vec::new();
         // 100 steps reach ~300× (0.13 s a step on one idle core); the test asks for 10×.
         for _ in 0..100 {
-            let out = model.forward_train(&frames, &still_of(&frames), &b0, &targets, true).unwrap();
+            let out = model
+                .forward_train(&frames, &still_of(&frames), &b0, &targets, true)
+                .unwrap();
             opt.backward_step(&out.losses.total);
             losses.push(out.losses.total.double_value(&[]));
         }
@@ -1128,7 +1200,9 @@ mod tests {
         assert!(first / last >= 10.0, "loss {first} -> {last}");
 
         let _g = tch::no_grad_guard();
-        let preds = model.predict_sequence(&frames, &still_of(&frames), &b0, None).unwrap();
+        let preds = model
+            .predict_sequence(&frames, &still_of(&frames), &b0, None)
+            .unwrap();
         let last = preds.last().unwrap();
         let got: Vec<i64> = Vec::try_from(last.class_probs.argmax(-1, false)).unwrap();
         assert_eq!(got, classes.to_vec());

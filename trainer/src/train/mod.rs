@@ -143,14 +143,27 @@ pub struct TrainReport {
 /// Starts a run in `opts.out` (which must not hold one already).
 pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
     let cfg = ModelConfig::load(&opts.config)?;
-    // A device that cannot start leaves no run behind (a rerun would be refused).
+    // A device that cannot start, or data the fusion cannot use, leaves no run behind (a
+    // rerun would be refused).
     opts.device.device()?;
+    check_camera(&cfg, &opts.data)?;
     let run = RunDir::create(&opts.out, opts, &cfg)?;
     let report = fit(opts, cfg, &run, false, progress)?;
     if report.finished {
         run.write_report(&report)?;
     }
     Ok(report)
+}
+
+/// Checks that the dataset in `data` was rendered with the camera `cfg`'s fusion assumes.
+fn check_camera(cfg: &ModelConfig, data: &Path) -> Result<()> {
+    let camera = evr_core::shards::Manifest::load_dir(data)?.profile.camera;
+    cfg.fusion
+        .check_camera(camera.hfov_deg, camera.height_m)
+        .map_err(|message| Error::InvalidConfig {
+            config: "model",
+            message: format!("{message} ({})", data.display()),
+        })
 }
 
 /// Continues the run in `dir` from its last checkpoint (or starts it if it has none yet).

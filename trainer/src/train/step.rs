@@ -58,9 +58,17 @@ pub fn accumulate(
         let (s, k) = (start as i64, n as i64);
         let whole = n == b;
         let (b0_i, motion_i, targets_i) = if whole {
-            (b0.shallow_clone(), motion.shallow_clone(), targets.narrow(0, k))
+            (
+                b0.shallow_clone(),
+                motion.shallow_clone(),
+                targets.narrow(0, k),
+            )
         } else {
-            (b0.narrow(0, s, k), motion.narrow(0, s, k), targets.narrow(s, k))
+            (
+                b0.narrow(0, s, k),
+                motion.narrow(0, s, k),
+                targets.narrow(s, k),
+            )
         };
         let out = match &input {
             StepInput::Frames(f) => {
@@ -155,7 +163,8 @@ mod tests {
             let vs = nn::VarStore::new(Device::Cpu);
             let model = TemporalMaskRcnn::new(&vs, cfg).unwrap();
             let f = |start: usize, n: usize| Ok(frames.narrow(0, start as i64, n as i64));
-            let l = accumulate(&model, StepInput::Frames(&f), &motion, &b0, &targets, micro).unwrap();
+            let l =
+                accumulate(&model, StepInput::Frames(&f), &motion, &b0, &targets, micro).unwrap();
             (l, grads(&vs))
         };
         let (whole, g) = run(4, &cfg);
