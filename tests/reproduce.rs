@@ -152,7 +152,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         (2, "already verified"),
         (3, "kept"),
         (4, "views kept, the backbone kept"),
-        (5, "0 of 10 jobs ran; 0 of 16 predicted"),
+        (5, "0 of 10 jobs ran; 0 predictions tables made"),
     ] {
         let tag = format!("[{k}/6]");
         assert!(
@@ -316,4 +316,56 @@ fn collect_finite(v: &serde_json::Value, n: &mut usize) {
         serde_json::Value::Object(o) => o.values().for_each(|x| collect_finite(x, n)),
         _ => {}
     }
+}
+
+/// `evr reproduce --model fixture-aligned`: the aligned fusion through every stage (the
+/// policy's environment and the rollouts feed it the agent's motion), its oracle bound predicted
+/// for the moving rows only and evaluated apart, and the policy's return on test reported.
+#[test]
+fn reproduce_with_the_aligned_fusion_evaluates_its_oracle_bound_apart() {
+    let out = tmp("reproduce-aligned");
+    let args = [
+        "reproduce",
+        "--profile",
+        "fixture",
+        "--model",
+        "fixture-aligned",
+        "--out",
+        s(&out),
+        "--workers",
+        "2",
+        "--seeds",
+        "1",
+    ];
+    ok(&args);
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("runs/sp/config.json")).unwrap())
+            .unwrap();
+    assert_eq!(config["fusion"]["kind"], "aligned", "{config}");
+    let oracle = out.join("oracle");
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(oracle.join("rows.json")).unwrap()).unwrap();
+    for r in rows["rows"].as_array().unwrap() {
+        let (name, table) = (
+            r["name"].as_str().unwrap(),
+            r["predictions"].as_str().unwrap(),
+        );
+        let moves = ["SP/RP", "SP/SP", "SP/AP", "AP/AP"].contains(&name);
+        // The moving rows' tables are the oracle's own; the others are shared.
+        assert_eq!(!table.starts_with(".."), moves, "{name}: {table}");
+        assert!(oracle.join(table).is_file(), "{name}: {table}");
+    }
+    assert!(oracle.join("results/table1.tex").is_file());
+    let report = std::fs::read_to_string(out.join("results/report.md")).unwrap();
+    assert!(report.contains("The policy's reward on test"), "{report}");
+    assert!(report.contains("Controls by path type"), "{report}");
+    let reward: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("results/policy_reward.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        reward["learned_minus"]["SP/SP"]["mean"].as_f64().is_some(),
+        "{reward}"
+    );
+    std::fs::remove_dir_all(&out).ok();
 }
