@@ -113,16 +113,24 @@ impl Intrinsics {
     }
 }
 
-/// Frame t's C4 maps `c4` [N,C,h,w] brought into frame 0's coordinates: for every C4 cell of
-/// frame 0 (its centre at ((j + ½)·stride, (i + ½)·stride) input pixels, RoIAlign's convention)
-/// the bilinear sample of `c4` where the plane at depth `depth` [N] puts it after `motion`
-/// [N,3]. Returns [N,C+1,h,w]: the warped channels and a last one that is 1 where frame t saw
-/// the cell and falls to 0 outside its view (zero padding).
-pub fn warp(c4: &Tensor, motion: &Tensor, depth: &Tensor, k: &Intrinsics, stride: f64) -> Tensor {
+/// Frame t's C4 maps `c4` [N,C,h,w] (stride `stride` input pixels) brought into frame 0's
+/// coordinates on a grid `up` times finer: for every cell of that grid (its centre at
+/// ((j + ½)·stride/up, (i + ½)·stride/up) input pixels, RoIAlign's convention) the bilinear
+/// sample of `c4` where the plane at depth `depth` [N] puts it after `motion` [N,3]. Returns
+/// [N,C+1,h·up,w·up]: the warped channels and a last one that is 1 where frame t saw the cell
+/// and falls to 0 outside its view (zero padding).
+pub fn warp(
+    c4: &Tensor,
+    motion: &Tensor,
+    depth: &Tensor,
+    k: &Intrinsics,
+    stride: f64,
+    up: i64,
+) -> Tensor {
     let s = c4.size();
     let (n, h, w) = (s[0], s[2], s[3]);
     let dev = c4.device();
-    let (u, v) = cell_centres(h, w, stride, dev);
+    let (u, v) = cell_centres(h * up, w * up, stride / up as f64, dev);
     let d = depth
         .to_kind(Kind::Float)
         .clamp(DEPTH_RANGE.0, DEPTH_RANGE.1)
@@ -142,11 +150,17 @@ pub fn warp(c4: &Tensor, motion: &Tensor, depth: &Tensor, k: &Intrinsics, stride
     x.grid_sampler_2d(&grid.to_kind(c4.kind()), 0, 0, false)
 }
 
-/// The identity of [`warp`] (no motion): the maps with a validity channel of ones.
-pub fn unwarped(c4: &Tensor) -> Tensor {
+/// [`warp`] without motion: at `up` 1 the maps themselves with a validity channel of ones; on
+/// a finer grid the warp of a frame that did not move (whatever the depth).
+pub fn unwarped(c4: &Tensor, k: &Intrinsics, stride: f64, up: i64) -> Tensor {
     let s = c4.size();
-    let ones = Tensor::ones([s[0], 1, s[2], s[3]], (c4.kind(), c4.device()));
-    Tensor::cat(&[c4, &ones], 1)
+    if up == 1 {
+        let ones = Tensor::ones([s[0], 1, s[2], s[3]], (c4.kind(), c4.device()));
+        return Tensor::cat(&[c4, &ones], 1);
+    }
+    let still = Tensor::zeros([s[0], MOTION_DIMS], (Kind::Float, c4.device()));
+    let depth = Tensor::ones([s[0]], (Kind::Float, c4.device()));
+    warp(c4, &still, &depth, k, stride, up)
 }
 
 /// Input-pixel centres (u [h,w], v [h,w]) of a C4 map's cells.
@@ -301,8 +315,23 @@ mod tests {
             &Tensor::from_slice(&[1.0f32, 2.5, 7.0]),
             &k,
             16.0,
+            1,
         );
-        assert!(w.allclose(&unwarped(&c4), 1e-5, 1e-5, false));
+        assert!(w.allclose(&unwarped(&c4, &k, 16.0, 1), 1e-5, 1e-5, false));
+        // On a twice finer grid, no motion is bilinear upsampling inside the map.
+        let w2 = warp(
+            &c4,
+            &Tensor::zeros([3, 3], (Kind::Float, Device::Cpu)),
+            &Tensor::from_slice(&[1.0f32, 2.5, 7.0]),
+            &k,
+            16.0,
+            2,
+        );
+        assert_eq!(w2.size(), vec![3, 6, 12, 16]);
+        let up = c4.upsample_bilinear2d([12, 16], false, None, None);
+        let inner = |t: &Tensor| t.narrow(2, 1, 10).narrow(3, 1, 14);
+        assert!(inner(&w2.narrow(1, 0, 5)).allclose(&inner(&up), 1e-5, 1e-5, false));
+        assert!(w2.allclose(&unwarped(&c4, &k, 16.0, 2), 1e-6, 1e-6, false));
     }
 
     #[test]
@@ -322,6 +351,7 @@ mod tests {
             &Tensor::from_slice(&[2.0f32]),
             &k,
             16.0,
+            1,
         );
         let row = Vec::<f32>::try_from(w.select(1, 0).select(1, 3).reshape([-1])).unwrap();
         assert!((row[3] - 5.0).abs() < 0.15, "{row:?}");

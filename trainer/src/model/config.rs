@@ -54,7 +54,20 @@ pub enum FusionConfig {
         camera_height_m: f64,
         /// Weight of the depth head's loss (smooth-L1 on the log of the target's depth).
         depth_weight: f64,
+        /// The fused map's resolution in C4 cells per side (1, the default: the C4 map's; 2:
+        /// frames are sampled onto a twice finer grid of frame 0, so views shifted by a
+        /// fraction of a cell fill in detail one C4 map does not hold).
+        #[serde(default = "one_u32", skip_serializing_if = "is_one_u32")]
+        upsample: u32,
     },
+}
+
+fn one_u32() -> u32 {
+    1
+}
+
+fn is_one_u32(v: &u32) -> bool {
+    *v == 1
 }
 
 impl FusionConfig {
@@ -353,8 +366,12 @@ impl ModelConfig {
             hfov_deg,
             camera_height_m,
             depth_weight,
+            upsample,
         } = self.fusion
         {
+            if !(1..=4).contains(&upsample) {
+                return bad("fusion.upsample", format!("{upsample} must be in 1..=4"));
+            }
             if !(hfov_deg > 1.0 && hfov_deg < 179.0) {
                 return bad("fusion.hfov_deg", format!("{hfov_deg} must be in (1, 179)"));
             }

@@ -150,13 +150,26 @@ pub struct TemporalMaskRcnn {
     precision: Precision,
 }
 
-/// The aligned fusion's parts: the depth head, the camera, the loss weight.
+/// The aligned fusion's parts: the depth head, the camera, the loss weight, the fused map's
+/// resolution and the RoIAlign of the C4 map the depth head reads.
 #[derive(Debug)]
 struct Aligned {
     head: DepthHead,
     k: Intrinsics,
     camera_height_m: f64,
     depth_weight: f64,
+    up: i64,
+    c4_roi: RoiAlign,
+}
+
+/// The config's RoIAlign on a map of `spatial_scale` cells per input pixel.
+fn roi_align(cfg: &ModelConfig, spatial_scale: f64) -> RoiAlign {
+    RoiAlign {
+        output_size: cfg.roi.output_size,
+        spatial_scale,
+        sampling_ratio: cfg.roi.sampling_ratio,
+        aligned: cfg.roi.aligned,
+    }
 }
 
 fn shape_err<T>(what: &str, got: &Tensor, want: &str) -> Result<T> {
@@ -182,6 +195,7 @@ impl TemporalMaskRcnn {
                 hfov_deg,
                 camera_height_m,
                 depth_weight,
+                upsample,
             } => Some(Aligned {
                 head: DepthHead::new(&(&root / "depth"), backbone.out_channels),
                 // Square pixels on the model input: `check_camera` refuses data whose image
@@ -194,8 +208,12 @@ impl TemporalMaskRcnn {
                 ),
                 camera_height_m,
                 depth_weight,
+                up: i64::from(upsample),
+                c4_roi: roi_align(cfg, 1.0 / C4_STRIDE),
             }),
         };
+        // The heads pool the fused map, `upsample` times finer than C4 in the aligned fusion.
+        let fused_scale = aligned.as_ref().map_or(1.0, |a| a.up as f64) / C4_STRIDE;
         // The aligned fusion adds a validity channel to the GRU's input (`align::warp`).
         let gru_in = backbone.out_channels + i64::from(aligned.is_some());
         let gru = ConvGru::new(
@@ -212,12 +230,7 @@ impl TemporalMaskRcnn {
             gru,
             head,
             coder: BoxCoder::new(cfg.box_coder.weights),
-            roi: RoiAlign {
-                output_size: cfg.roi.output_size,
-                spatial_scale: 1.0 / C4_STRIDE,
-                sampling_ratio: cfg.roi.sampling_ratio,
-                aligned: cfg.roi.aligned,
-            },
+            roi: roi_align(cfg, fused_scale),
             aligned,
             device: vs.device(),
             precision: Precision::Fp32,
@@ -456,12 +469,12 @@ impl TemporalMaskRcnn {
         let m = motion
             .to_device(self.device)
             .reshape([b * steps, MOTION_DIMS]);
-        Ok((align::warp(c4, &m, &d, &a.k, C4_STRIDE), log_depth))
+        Ok((align::warp(c4, &m, &d, &a.k, C4_STRIDE, a.up), log_depth))
     }
 
     /// The depth head's log depth [B] of the targets in `b0` [B,4] from frame 0's C4 maps.
     fn log_depth(&self, a: &Aligned, c4_first: &Tensor, b0: &Tensor) -> Result<Tensor> {
-        let rois = self.roi.apply(c4_first, b0, None)?;
+        let rois = a.c4_roi.apply(c4_first, b0, None)?;
         let (w, h) = (self.cfg.input.width, self.cfg.input.height);
         let geometry = depth::geometry(b0, &a.k, w, h, a.camera_height_m);
         Ok(a.head.log_depth(&rois, &geometry.to_device(self.device)))
@@ -536,6 +549,8 @@ impl TemporalMaskRcnn {
     /// The state before the first frame of `batch` episodes.
     pub fn init_state(&self, batch: i64) -> State {
         let (h, w) = self.cfg.c4_size();
+        let up = self.aligned.as_ref().map_or(1, |a| a.up);
+        let (h, w) = (h * up, w * up);
         State {
             hidden: self.gru.zero_state(batch, h, w, self.device),
             steps: 0,
@@ -621,8 +636,10 @@ impl TemporalMaskRcnn {
             None => None,
         };
         let input = match (motion, &depth) {
-            (None, _) => align::unwarped(c4),
-            (Some(m), Some(d)) => align::warp(c4, &m.to_device(self.device), d, &a.k, C4_STRIDE),
+            (None, _) => align::unwarped(c4, &a.k, C4_STRIDE, a.up),
+            (Some(m), Some(d)) => {
+                align::warp(c4, &m.to_device(self.device), d, &a.k, C4_STRIDE, a.up)
+            }
             (Some(_), None) => {
                 return Err(Error::Shape(
                     "a moved frame after a first one without motion: no depth to warp at".into(),
@@ -933,8 +950,17 @@ mod tests {
 
     #[test]
     fn aligned_fusion_without_motion_is_the_replicated_first_frame() {
+        for up in [1, 2] {
+            aligned_without_motion(up);
+        }
+    }
+
+    fn aligned_without_motion(up: u32) {
         tch::manual_seed(5);
-        let cfg = config::fixture_aligned();
+        let mut cfg = config::fixture_aligned();
+        if let FusionConfig::Aligned { upsample, .. } = &mut cfg.fusion {
+            *upsample = up;
+        }
         let vs = nn::VarStore::new(Device::Cpu);
         let model = TemporalMaskRcnn::new(&vs, &cfg).unwrap();
         assert!(model.is_aligned());
@@ -948,6 +974,9 @@ mod tests {
         let repeated = first.unsqueeze(1).repeat([1, 3, 1, 1, 1]);
         let _g = tch::no_grad_guard();
         // All frames at the start pose: the warp is the identity, whatever the depth.
+        let (h, w) = cfg.c4_size();
+        let up = i64::from(up);
+        assert_eq!(model.init_state(2).hidden.size()[2..], [h * up, w * up]);
         let warped = model
             .predict_sequence(&repeated, &still_of(&repeated), &b0, None)
             .unwrap();
