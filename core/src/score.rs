@@ -13,6 +13,29 @@
 use crate::bbox::PixelBox;
 use crate::categories::Category;
 use crate::mask::Mask;
+use serde::{Deserialize, Serialize};
+
+/// Weights of stage 2's reward r_t = λ_c·Acc_t + λ_b·IoU^box_t + λ_m·IoU^mask_t (the paper:
+/// 0.1, 10, 20): the policy config's `reward`, carried into `rows.json` for the evaluator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardWeights {
+    /// λ_c, on Acc_t ∈ {0, 1}.
+    pub class: f64,
+    /// λ_b, on the amodal box IoU.
+    pub box_iou: f64,
+    /// λ_m, on the amodal mask IoU.
+    pub mask_iou: f64,
+}
+
+impl RewardWeights {
+    /// r_t of one step's scores.
+    pub fn reward(&self, correct: bool, box_iou: f32, mask_iou: f32) -> f64 {
+        self.class * f64::from(u8::from(correct))
+            + self.box_iou * f64::from(box_iou)
+            + self.mask_iou * f64::from(mask_iou)
+    }
+}
 
 /// What a model predicted for the target in one frame (amodal box in image coordinates,
 /// amodal mask on the canvas).

@@ -70,7 +70,7 @@ pub fn load_path_types(
     out: &mut PathTypes,
 ) -> Result<()> {
     for f in manifest.files_of(TableKind::Episodes, split) {
-        let path = dir.join(&f.name);
+        let path = f.verified(dir)?;
         let reader = ShardReader::<EpisodeRecord>::open(&path)?;
         for g in 0..reader.info().row_groups {
             for batch in reader.read_group_columns(g, &COLUMNS)? {

@@ -9,29 +9,16 @@
 //! it comes from the same instance scores as Table 1.
 use crate::bootstrap::{Bootstrap, Estimate, mean_ci, paired_ci};
 use crate::protocol::{Metric, RowName, RowScores};
-use serde::{Deserialize, Serialize};
 
-/// The reward's weights (the policy config's `reward`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RewardWeights {
-    /// λ_c, on Acc_t ∈ {0, 1}.
-    pub class: f64,
-    /// λ_b, on the amodal box IoU.
-    pub box_iou: f64,
-    /// λ_m, on the amodal mask IoU.
-    pub mask_iou: f64,
-}
+pub use evr_core::score::RewardWeights;
 
-impl RewardWeights {
-    /// The weight of metric `m` (AMask-Occ-IoU is not in the reward).
-    fn of(&self, m: Metric) -> f64 {
-        match m {
-            Metric::ClassAcc => self.class,
-            Metric::BoxIou => self.box_iou,
-            Metric::MaskIou => self.mask_iou,
-            Metric::OccIou => 0.0,
-        }
+/// The weight of metric `m` in the reward (AMask-Occ-IoU is not in it).
+fn weight(w: &RewardWeights, m: Metric) -> f64 {
+    match m {
+        Metric::ClassAcc => w.class,
+        Metric::BoxIou => w.box_iou,
+        Metric::MaskIou => w.mask_iou,
+        Metric::OccIou => 0.0,
     }
 }
 
@@ -61,7 +48,7 @@ fn returns(s: &RowScores, step: u32, w: &RewardWeights) -> StepReturns {
             let y = first.get(id)?;
             let mut r = 0.0;
             for m in Metric::ALL {
-                let wm = w.of(m);
+                let wm = weight(w, m);
                 if wm != 0.0 {
                     r += wm * (x.values[m.index()]? - y.values[m.index()]?);
                 }

@@ -80,7 +80,7 @@ pub fn load_truth(dir: &Path, manifest: &Manifest, split: Split) -> Result<Split
         .collect();
     let mut masks: BTreeMap<String, (Rle, Rle)> = BTreeMap::new();
     for f in manifest.files_of(TableKind::Episodes, split) {
-        let path = dir.join(&f.name);
+        let path = f.verified(dir)?;
         let reader = ShardReader::<EpisodeRecord>::open(&path)?;
         for g in 0..reader.info().row_groups {
             let keys = reader.read_keys(g)?;

@@ -403,12 +403,8 @@ impl Run<'_> {
             }
         }
         let predicted = nodes.len() - first_prediction;
-        let w = evr_trainer::policy::config::PolicyConfig::load(self.o.policy_config())?.reward;
-        let reward = Some(evr_evaluator::policy_reward::RewardWeights {
-            class: w.class,
-            box_iou: w.box_iou,
-            mask_iou: w.mask_iou,
-        });
+        let reward =
+            Some(evr_trainer::policy::config::PolicyConfig::load(self.o.policy_config())?.reward);
         write_run(
             &self.o.out,
             &RunFile {

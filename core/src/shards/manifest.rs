@@ -9,7 +9,7 @@ use crate::profile::{Profile, Split};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// File name of the manifest inside a dataset directory.
 pub const MANIFEST_FILE: &str = "dataset.json";
@@ -35,6 +35,31 @@ pub struct FileEntry {
     pub bytes: u64,
     /// sha256 of the file, lower-case hex.
     pub sha256: String,
+}
+
+impl FileEntry {
+    /// The file's path under `dir` once its bytes hash to this entry's sha256: what every
+    /// reader of a dataset calls before trusting a file, so that a flipped byte is an error
+    /// naming the file, never a different number.
+    pub fn verified(&self, dir: &Path) -> Result<PathBuf> {
+        let path = dir.join(&self.name);
+        if self.name.contains('/') || self.name.contains('\\') || self.name.contains("..") {
+            return Err(Error::shard(&path, None, "file name must be a plain name"));
+        }
+        let sha = sha256_file(&path)?;
+        if sha != self.sha256 {
+            return Err(Error::shard(
+                &path,
+                None,
+                format!(
+                    "sha256 {} is not dataset.json's {}: the file changed after it was written                      (`evr verify` checks every file; regenerate or restore it)",
+                    &sha[..12],
+                    &self.sha256[..self.sha256.len().min(12)]
+                ),
+            ));
+        }
+        Ok(path)
+    }
 }
 
 /// The dataset manifest.
@@ -108,7 +133,7 @@ impl Manifest {
     pub fn read_instances(&self, dir: &Path, split: Split) -> Result<Vec<InstanceRecord>> {
         let mut rows = Vec::new();
         for f in self.files_of(TableKind::Instances, split) {
-            rows.extend(read_file::<InstanceRecord>(&dir.join(&f.name))?);
+            rows.extend(read_file::<InstanceRecord>(&f.verified(dir)?)?);
         }
         Ok(rows)
     }

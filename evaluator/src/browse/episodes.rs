@@ -94,7 +94,7 @@ pub(super) fn plan(
     for (dir, m) in sources {
         for &split in splits {
             for f in m.files_of(TableKind::Episodes, split) {
-                let reader = ShardReader::<EpisodeRecord>::open(&dir.join(&f.name))?;
+                let reader = ShardReader::<EpisodeRecord>::open(&f.verified(dir)?)?;
                 for g in 0..reader.info().row_groups {
                     let rows: Vec<usize> = reader
                         .read_keys(g)?

@@ -50,7 +50,7 @@ pub fn load_trajectories(
     let mut out: Vec<(PathKind, Vec<Trajectory>)> =
         kinds.iter().map(|&k| (k, Vec::new())).collect();
     for f in manifest.files_of(TableKind::Episodes, split) {
-        let path = dir.join(&f.name);
+        let path = f.verified(dir)?;
         let reader = ShardReader::<EpisodeRecord>::open(&path)?;
         for g in 0..reader.info().row_groups {
             for batch in reader.read_group_columns(g, &PATH_COLUMNS)? {

@@ -112,7 +112,12 @@ impl EpisodeIndex {
             .collect();
 
         let entries: Vec<_> = manifest.files_of(TableKind::Episodes, split).collect();
-        let files: Vec<PathBuf> = entries.iter().map(|f| dir.join(&f.name)).collect();
+        // Each file's bytes against the manifest first (in parallel): a changed file is an
+        // error naming it, not a different batch.
+        let files: Vec<PathBuf> = entries
+            .par_iter()
+            .map(|f| f.verified(dir).map_err(Error::from))
+            .collect::<Result<_>>()?;
         // Readers and the keys of every row group, files in parallel (footer + three small
         // columns each).
         let opened: Vec<(ShardReader<EpisodeRecord>, Vec<Vec<_>>)> = files

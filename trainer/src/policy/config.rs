@@ -29,26 +29,9 @@ pub struct PolicyConfig {
     pub training: ReinforceConfig,
 }
 
-/// Weights of the reward terms (the paper: 0.1, 10, 20).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RewardWeights {
-    /// λ_c, on Acc_t ∈ {0, 1}.
-    pub class: f64,
-    /// λ_b, on the amodal box IoU.
-    pub box_iou: f64,
-    /// λ_m, on the amodal mask IoU.
-    pub mask_iou: f64,
-}
-
-impl RewardWeights {
-    /// r_t of one step's scores.
-    pub fn reward(&self, correct: bool, box_iou: f32, mask_iou: f32) -> f64 {
-        self.class * f64::from(u8::from(correct))
-            + self.box_iou * f64::from(box_iou)
-            + self.mask_iou * f64::from(mask_iou)
-    }
-}
+/// The reward's weights: one type for the policy's config, its environment and the
+/// evaluator's return on test.
+pub use evr_core::score::RewardWeights;
 
 /// What REINFORCE subtracts from the return to reduce its variance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

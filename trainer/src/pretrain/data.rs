@@ -99,7 +99,7 @@ pub fn load(dir: &Path, input: &InputConfig, threads: usize) -> Result<Views> {
     let mut fit = Vec::new();
     let mut holdout = Vec::new();
     for f in m.files.iter().filter(|f| f.table == TableKind::Views) {
-        let path = dir.join(&f.name);
+        let path = f.verified(dir)?;
         let mut reader = ShardReader::<ViewRecord>::open(&path)?;
         while let Some(group) = reader.next_group()? {
             let first = reader.rows_done() - group.len();

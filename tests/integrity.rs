@@ -1,0 +1,117 @@
+//! Readers check what they read (issue 38): one flipped byte in a dataset's episodes or
+//! instances file makes `evr train`, `evr predict` and `evr eval` fail with one line naming the
+//! file and its sha256, instead of training on, predicting or scoring different bytes.
+use std::path::{Path, PathBuf};
+
+mod common;
+use common::*;
+
+/// A copy of the fixture dataset's top-level files in `tmp(name)`.
+fn copy_of_fixture(name: &str) -> PathBuf {
+    let d = tmp(name);
+    std::fs::create_dir_all(&d).unwrap();
+    for e in std::fs::read_dir(fixture()).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_file() {
+            std::fs::copy(&p, d.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    d
+}
+
+/// Flips one byte in the middle of `file`.
+fn flip_middle(file: &Path) {
+    let mut b = std::fs::read(file).unwrap();
+    let i = b.len() / 2;
+    b[i] ^= 0x40;
+    std::fs::write(file, b).unwrap();
+}
+
+/// The first file of the copy whose name starts with `prefix`.
+fn first(dir: &Path, prefix: &str) -> PathBuf {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            n.starts_with(prefix) && n.ends_with(".parquet")
+        })
+        .collect();
+    v.sort();
+    v.remove(0)
+}
+
+fn fails_naming(args: &[&str], file: &Path) {
+    let o = run(args);
+    assert!(!o.status.success(), "evr {args:?} accepted a changed file");
+    let e = String::from_utf8_lossy(&o.stderr);
+    let name = file.file_name().unwrap().to_string_lossy();
+    assert!(e.contains(&*name) && e.contains("sha256"), "{e}");
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+}
+
+#[test]
+fn a_flipped_byte_is_an_error_naming_the_file_for_every_reader() {
+    let data = copy_of_fixture("integrity-data");
+    // A model and a predictions table made from the intact copy.
+    let run_dir = tmp("integrity-run");
+    ok(&train_args(
+        &data,
+        &run_dir,
+        &["--train-instances", "4", "--val-instances", "2", "--epochs", "1"],
+    ));
+    let model = run_dir.join("checkpoints/last.safetensors");
+    let pred = tmp("integrity-pred");
+    let predict = |out: &Path| -> Vec<String> {
+        [
+            "predict",
+            "--model",
+            s(&model),
+            "--data",
+            s(&data),
+            "--split",
+            "train",
+            "--paths",
+            "shortest",
+            "--instances",
+            "2",
+            "--out",
+            s(out),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let args = predict(&pred);
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let eval_dir = tmp("integrity-eval");
+    std::fs::create_dir_all(&eval_dir).unwrap();
+    std::fs::write(
+        eval_dir.join("rows.json"),
+        serde_json::json!({
+            "data": data,
+            "rows": [{"name": "SP/SP",
+                      "predictions": pred.join("predictions-train-shortest-00000.parquet")}],
+        })
+        .to_string(),
+    )
+    .unwrap();
+
+    // One byte of a train episodes file.
+    let episodes = first(&data, "episodes-train");
+    flip_middle(&episodes);
+    let again = predict(&tmp("integrity-pred2"));
+    fails_naming(&again.iter().map(String::as_str).collect::<Vec<_>>(), &episodes);
+    fails_naming(&["eval", "--run", s(&eval_dir)], &episodes);
+    let out = tmp("integrity-run2");
+    fails_naming(&train_args(&data, &out, &["--epochs", "1"]), &episodes);
+    flip_middle(&episodes);
+
+    // One byte of the instances file.
+    let instances = first(&data, "instances-train");
+    flip_middle(&instances);
+    let again = predict(&tmp("integrity-pred3"));
+    fails_naming(&again.iter().map(String::as_str).collect::<Vec<_>>(), &instances);
+    for d in [data, run_dir, pred, eval_dir] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
