@@ -128,20 +128,26 @@ fn broken_shards_fail_with_the_file_named() {
     let good = std::fs::read(&path).unwrap();
 
     // Bytes in the middle of the file overwritten (inside the frames column, which holds
-    // nearly all of it): the batch that needs that row group fails, naming it.
+    // nearly all of it) after the index checked the file: the batch that needs that row group
+    // fails, naming it.
+    let l = loader(&d, Split::Train, View::of(Paths::Shortest), false, 0, 16);
     let mut bad = good.clone();
     let mid = bad.len() / 2;
     for b in &mut bad[mid..mid + 512] {
         *b ^= 0x5a;
     }
     std::fs::write(&path, &bad).unwrap();
-    let l = loader(&d, Split::Train, View::of(Paths::Shortest), false, 0, 16);
     let err = l
         .epoch(0, 0)
         .find_map(|b| b.err())
         .expect("the corrupt group fails")
         .to_string();
     assert!(err.contains(name) && err.contains("row group"), "{err}");
+    // Before: the index refuses the changed file by its sha256.
+    let err = EpisodeIndex::open(&d, Split::Train, View::of(Paths::Shortest))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains(name) && err.contains("sha256"), "{err}");
 
     // A missing shard fails when the index is built.
     std::fs::remove_file(&path).unwrap();
