@@ -58,7 +58,14 @@ fn a_flipped_byte_is_an_error_naming_the_file_for_every_reader() {
     ok(&train_args(
         &data,
         &run_dir,
-        &["--train-instances", "4", "--val-instances", "2", "--epochs", "1"],
+        &[
+            "--train-instances",
+            "4",
+            "--val-instances",
+            "2",
+            "--epochs",
+            "1",
+        ],
     ));
     let model = run_dir.join("checkpoints/last.safetensors");
     let pred = tmp("integrity-pred");
@@ -100,7 +107,10 @@ fn a_flipped_byte_is_an_error_naming_the_file_for_every_reader() {
     let episodes = first(&data, "episodes-train");
     flip_middle(&episodes);
     let again = predict(&tmp("integrity-pred2"));
-    fails_naming(&again.iter().map(String::as_str).collect::<Vec<_>>(), &episodes);
+    fails_naming(
+        &again.iter().map(String::as_str).collect::<Vec<_>>(),
+        &episodes,
+    );
     fails_naming(&["eval", "--run", s(&eval_dir)], &episodes);
     let out = tmp("integrity-run2");
     fails_naming(&train_args(&data, &out, &["--epochs", "1"]), &episodes);
@@ -110,7 +120,10 @@ fn a_flipped_byte_is_an_error_naming_the_file_for_every_reader() {
     let instances = first(&data, "instances-train");
     flip_middle(&instances);
     let again = predict(&tmp("integrity-pred3"));
-    fails_naming(&again.iter().map(String::as_str).collect::<Vec<_>>(), &instances);
+    fails_naming(
+        &again.iter().map(String::as_str).collect::<Vec<_>>(),
+        &instances,
+    );
     for d in [data, run_dir, pred, eval_dir] {
         std::fs::remove_dir_all(d).ok();
     }
