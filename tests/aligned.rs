@@ -81,20 +81,27 @@ fn the_aligned_fusion_trains_predicts_and_bounds_itself_with_the_true_depth() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report = last_json(&String::from_utf8_lossy(&o.stdout));
     assert_eq!(report["oracle_depth"], true);
-    // Step 0 does not depend on the depth (frame 0's warp is the identity); later steps do.
+    // Step 0 does not depend on the depth (frame 0's warp is the identity, up to float
+    // rounding in the grid); later steps do.
     let file = "predictions-train-shortest-00000.parquet";
     let a: Vec<PredictionRecord> = read_file(&learned.join(file)).unwrap();
     let b: Vec<PredictionRecord> = read_file(&oracle.join(file)).unwrap();
     assert_eq!(a.len(), b.len());
-    let same_at = |step: u32| {
-        a.iter()
-            .zip(&b)
-            .filter(|(x, _)| x.step == step)
-            .all(|(x, y)| x.class_probs == y.class_probs && x.amodal_box == y.amodal_box)
+    let largest_change = |step: u32| {
+        let mut worst = 0.0f32;
+        for (x, y) in a.iter().zip(&b).filter(|(x, _)| x.step == step) {
+            for (p, q) in x.class_probs.iter().zip(&y.class_probs) {
+                worst = worst.max((p - q).abs());
+            }
+            for (p, q) in x.amodal_box.to_array().iter().zip(y.amodal_box.to_array()) {
+                worst = worst.max((p - q).abs() / 100.0);
+            }
+        }
+        worst
     };
-    assert!(same_at(0), "step 0 changed with the depth");
+    assert!(largest_change(0) < 1e-4, "step 0 changed with the depth");
     assert!(
-        !same_at(10),
+        largest_change(10) > 1e-3,
         "the true depth changed nothing after ten steps"
     );
 

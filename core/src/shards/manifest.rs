@@ -52,7 +52,7 @@ impl FileEntry {
                 &path,
                 None,
                 format!(
-                    "sha256 {} is not dataset.json's {}: the file changed after it was written                      (`evr verify` checks every file; regenerate or restore it)",
+                    "sha256 {} is not dataset.json's {}: the file changed after it was written (`evr verify` checks every file; regenerate or restore it)",
                     &sha[..12],
                     &self.sha256[..self.sha256.len().min(12)]
                 ),
