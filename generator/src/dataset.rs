@@ -129,6 +129,23 @@ pub struct GenerateReport {
     pub episode_seconds: f64,
 }
 
+impl GenerateReport {
+    /// The one-line summary `evr generate` logs for the dataset in `out` made in `seconds`.
+    pub fn summary(&self, out: &Path, seconds: f64) -> String {
+        format!(
+            "{}: {} instances, {} episodes and {} frames written ({} distinct frames rendered), \
+             {} groups kept, {:.1} MB, {seconds:.1} s",
+            out.display(),
+            self.instances.values().sum::<u64>(),
+            self.episodes_written,
+            self.frames_written,
+            self.frames_drawn,
+            self.groups_kept,
+            self.bytes as f64 / 1e6,
+        )
+    }
+}
+
 /// Houses per episode file: as many as fit `max_file_mb` at an estimated 0.2 bytes per pixel
 /// per JPEG frame (≈ 80 KB at 800×640), at most 8 so that a restart loses little work.
 pub fn houses_per_group(p: &Profile, split: Split) -> usize {

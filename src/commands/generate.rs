@@ -63,14 +63,7 @@ pub fn generate(a: &Args, manifests: &Path) -> Result<GenerateReport> {
     };
     let t = std::time::Instant::now();
     let r = dataset::generate(&profile, &lists, &opts, &Bars::default())?;
-    let (mb, s) = (r.bytes as f64 / 1e6, t.elapsed().as_secs_f64());
-    let instances: u64 = r.instances.values().sum();
-    let out = a.out.display();
-    let (eps, frames, kept) = (r.episodes_written, r.frames_written, r.groups_kept);
-    let drawn = r.frames_drawn;
-    tracing::info!(
-        "{out}: {instances} instances, {eps} episodes and {frames} frames written ({drawn} distinct frames rendered), {kept} groups kept, {mb:.1} MB, {s:.1} s"
-    );
+    tracing::info!("{}", r.summary(&a.out, t.elapsed().as_secs_f64()));
     Ok(r)
 }
 
