@@ -364,7 +364,7 @@ fn reproduce_with_the_aligned_fusion_evaluates_its_oracle_bound_apart() {
     )
     .unwrap();
     assert!(
-        reward["learned_minus"]["SP/SP"]["mean"].as_f64().is_some(),
+        reward["learned_minus"]["shortest"]["mean"].as_f64().is_some(),
         "{reward}"
     );
     std::fs::remove_dir_all(&out).ok();

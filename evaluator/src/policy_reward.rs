@@ -22,22 +22,24 @@ fn weight(w: &RewardWeights, m: Metric) -> f64 {
     }
 }
 
-/// The rows compared: the learned paths, random paths, shortest paths, each under the SP model.
-pub const PATH_ROWS: [(RowName, &str); 3] = [
-    (RowName::SpAp, "learned (SP/AP)"),
-    (RowName::SpRp, "random (SP/RP)"),
-    (RowName::SpSp, "shortest (SP/SP)"),
+/// The paths compared, each seen by the SP model: (key in JSON, label, the row holding them).
+/// The untrained policy's paths are no row of Table 1; `rows.json`'s `untrained` names them.
+pub const PATHS: [(&str, &str, Option<RowName>); 4] = [
+    ("learned", "learned (SP/AP)", Some(RowName::SpAp)),
+    ("untrained", "untrained policy (SP on its paths)", None),
+    ("random", "random (SP/RP)", Some(RowName::SpRp)),
+    ("shortest", "shortest (SP/SP)", Some(RowName::SpSp)),
 ];
 
-/// The returns on test: each row's mean and the learned paths' paired differences.
+/// The returns on test: each set of paths' mean and the learned paths' paired differences.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolicyReward {
     /// The weights used.
     pub weights: RewardWeights,
-    /// Per path row: its mean return over instances.
-    pub rows: Vec<(RowName, Estimate)>,
-    /// Learned minus each other row, paired over instances.
-    pub pairs: Vec<(RowName, Estimate)>,
+    /// Per set of paths ([`PATHS`] key): its mean return over instances.
+    pub rows: Vec<(&'static str, Estimate)>,
+    /// Learned minus each other set, paired over instances.
+    pub pairs: Vec<(&'static str, Estimate)>,
 }
 
 /// Each instance's return r_T − r_0 at step `step`, where every reward metric is defined.
@@ -60,49 +62,52 @@ fn returns(s: &RowScores, step: u32, w: &RewardWeights) -> StepReturns {
 
 type StepReturns = std::collections::BTreeMap<String, f64>;
 
-/// The returns of [`PATH_ROWS`] present in `rows` at `step`; None without the learned paths.
+/// The returns of the [`PATHS`] present — the rows in `rows`, the untrained policy's paths in
+/// `untrained` (the SP model's scores on them) — at `step`; None without the learned paths.
 pub fn policy_reward(
     rows: &[RowScores],
+    untrained: Option<&RowScores>,
     step: u32,
     w: &RewardWeights,
     bs: &Bootstrap,
 ) -> Option<PolicyReward> {
-    let of = |r: RowName| {
-        rows.iter()
-            .find(|s| s.row == r)
-            .map(|s| returns(s, step, w))
+    let of = |r: Option<RowName>| {
+        let s = match r {
+            Some(r) => rows.iter().find(|s| s.row == r),
+            None => untrained,
+        };
+        s.map(|s| returns(s, step, w))
     };
-    let learned = of(RowName::SpAp)?;
+    let learned = of(Some(RowName::SpAp))?;
     let mut out = PolicyReward {
         weights: *w,
         rows: Vec::new(),
         pairs: Vec::new(),
     };
-    for (row, _) in PATH_ROWS {
+    for (key, _, row) in PATHS {
         let Some(r) = of(row) else { continue };
         let xs: Vec<f64> = r.values().copied().collect();
-        if let Some(e) = mean_ci(&xs, bs, &format!("reward {}", row.name())) {
-            out.rows.push((row, e));
+        if let Some(e) = mean_ci(&xs, bs, &format!("reward {key}")) {
+            out.rows.push((key, e));
         }
-        if row != RowName::SpAp {
+        if key != "learned" {
             let pairs: Vec<(f64, f64)> = learned
                 .iter()
                 .filter_map(|(id, a)| Some((*a, *r.get(id)?)))
                 .collect();
-            let label = format!("reward SP/AP - {}", row.name());
-            if let Some(e) = paired_ci(&pairs, bs, &label) {
-                out.pairs.push((row, e));
+            if let Some(e) = paired_ci(&pairs, bs, &format!("reward learned - {key}")) {
+                out.pairs.push((key, e));
             }
         }
     }
     Some(out)
 }
 
-fn name(r: RowName) -> &'static str {
-    PATH_ROWS
+fn name(key: &str) -> &'static str {
+    PATHS
         .iter()
-        .find(|(x, _)| *x == r)
-        .map_or("?", |(_, n)| n)
+        .find(|(k, _, _)| *k == key)
+        .map_or("?", |(_, n, _)| n)
 }
 
 /// The section of `report.md`.
@@ -139,9 +144,9 @@ pub fn json(p: &PolicyReward) -> serde_json::Value {
     let est = |e: &Estimate| serde_json::json!({"n": e.n, "mean": e.mean, "ci95": [e.lo, e.hi]});
     serde_json::json!({
         "weights": p.weights,
-        "returns": p.rows.iter().map(|(r, e)| (r.name().to_string(), est(e)))
+        "returns": p.rows.iter().map(|(k, e)| (k.to_string(), est(e)))
             .collect::<serde_json::Map<_, _>>(),
-        "learned_minus": p.pairs.iter().map(|(r, e)| (r.name().to_string(), est(e)))
+        "learned_minus": p.pairs.iter().map(|(k, e)| (k.to_string(), est(e)))
             .collect::<serde_json::Map<_, _>>(),
     })
 }
@@ -188,12 +193,17 @@ mod tests {
             row(RowName::SpAp, [0.0, 0.5, 0.4], [1.0, 0.6, 0.5]),
             row(RowName::SpSp, [0.0, 0.5, 0.4], [0.0, 0.5, 0.45]),
         ];
-        let p = policy_reward(&rows, 1, &w, &Bootstrap::default()).unwrap();
+        let untrained = row(RowName::SpAp, [0.0, 0.5, 0.4], [0.0, 0.6, 0.4]);
+        let p = policy_reward(&rows, Some(&untrained), 1, &w, &Bootstrap::default()).unwrap();
         // Learned: 0.1·1 + 10·0.1 + 20·0.1 = 3.1 for both instances; shortest: 20·0.05 = 1.
         assert!((p.rows[0].1.mean - 3.1).abs() < 1e-9, "{p:?}");
+        // Untrained: 10·0.1 = 1; shortest: 20·0.05 = 1.
+        assert_eq!(p.rows[1].0, "untrained");
         assert!((p.rows[1].1.mean - 1.0).abs() < 1e-9, "{p:?}");
-        assert_eq!(p.pairs.len(), 1);
+        assert!((p.rows[2].1.mean - 1.0).abs() < 1e-9, "{p:?}");
+        assert_eq!(p.pairs.len(), 2);
         assert!((p.pairs[0].1.mean - 2.1).abs() < 1e-9);
+        assert!((p.pairs[1].1.mean - 2.1).abs() < 1e-9);
         let md = markdown(&p);
         assert!(
             md.contains("shortest (SP/SP)") && md.contains("+2.100"),

@@ -45,6 +45,10 @@ pub struct RunFile {
     /// reported.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reward: Option<crate::policy_reward::RewardWeights>,
+    /// The SP model's predictions on the untrained policy's paths (one table per training
+    /// seed, as the rows): the policy's return against its own start (`policy_reward`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub untrained: Option<Tables>,
 }
 
 fn is_default(b: &Bootstrap) -> bool {
@@ -146,6 +150,8 @@ pub struct RunSpec {
     pub bootstrap: Bootstrap,
     /// The policy's reward weights, if `rows.json` names them.
     pub reward: Option<crate::policy_reward::RewardWeights>,
+    /// The SP model's tables on the untrained policy's paths, per seed (empty: none).
+    pub untrained: Vec<PathBuf>,
     /// The rollout directory (`evr rollout`) whose active paths the action and distance
     /// figures show, if any (resolved against the run directory).
     pub rollout: Option<PathBuf>,
@@ -209,6 +215,22 @@ pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> 
             other_seeds: others.to_vec(),
         });
     }
+    let untrained_tables: Vec<PathBuf> = f
+        .untrained
+        .as_ref()
+        .map_or(Vec::new(), |t| t.paths().iter().map(|p| dir.join(p)).collect());
+    if let (Some(r0), false) = (rows.first(), untrained_tables.is_empty()) {
+        let want = r0.other_seeds.len() + 1;
+        if untrained_tables.len() != want {
+            return Err(err(
+                "untrained",
+                format!(
+                    "{} tables, but rows[0] has {want} (one per training seed)",
+                    untrained_tables.len()
+                ),
+            ));
+        }
+    }
     rows.sort_by_key(|r| r.row);
     let present = |r: RowName| rows.iter().any(|x| x.row == r);
     let pairs = match f.pairs {
@@ -245,6 +267,7 @@ pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> 
         bootstrap: f.bootstrap,
         rollout: f.rollout.map(|r| dir.join(r)),
         reward: f.reward,
+        untrained: untrained_tables,
     })
 }
 
@@ -370,8 +393,15 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
     }
     let typed_controls =
         path_types::typed_controls(&typed, &row_scores, evaluation.step, &spec.bootstrap);
+    let untrained = untrained_scores(spec, &truth, last_step)?;
     let policy_reward = spec.reward.and_then(|w| {
-        crate::policy_reward::policy_reward(&row_scores, evaluation.step, &w, &spec.bootstrap)
+        crate::policy_reward::policy_reward(
+            &row_scores,
+            untrained.as_ref(),
+            evaluation.step,
+            &w,
+            &spec.bootstrap,
+        )
     });
     Ok(Computed {
         evaluation,
@@ -382,6 +412,26 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
         confusions,
         baselines,
     })
+}
+
+/// The seed-averaged scores of the SP model on the untrained policy's paths (`rows.json`'s
+/// `untrained`; they are active paths, checked as SP/AP's), None without them.
+fn untrained_scores(
+    spec: &RunSpec,
+    truth: &SplitTruth,
+    last_step: u32,
+) -> Result<Option<protocol::RowScores>> {
+    if spec.untrained.is_empty() {
+        return Ok(None);
+    }
+    let mut per_seed = Vec::new();
+    for table in &spec.untrained {
+        let records = read_file::<PredictionRecord>(table)?;
+        protocol::check_view(RowName::SpAp, table, &records)?;
+        let s = score_records(table, &records, truth)?;
+        per_seed.push(protocol::row_scores(RowName::SpAp, table, &s, truth, last_step)?);
+    }
+    Ok(Some(crate::seeds::mean_over_seeds(&per_seed)?))
 }
 
 /// The most frequent category of the dataset's training instances (the lowest label on a
@@ -634,6 +684,7 @@ mod tests {
             pairs: None,
             bootstrap: Bootstrap::default(),
             reward: None,
+            untrained: None,
         };
         let path = write_run(&dir, &f).unwrap();
         assert_eq!(path, dir.join(RUN_FILE));

@@ -414,6 +414,7 @@ impl Run<'_> {
                 pairs: None,
                 bootstrap: Default::default(),
                 reward,
+                untrained: None,
             },
         )?;
         if let Some(rows) = oracle_rows {
@@ -426,6 +427,7 @@ impl Run<'_> {
                     pairs: None,
                     bootstrap: Default::default(),
                     reward,
+                    untrained: None,
                 },
             )?;
         }
