@@ -152,7 +152,7 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
         (2, "already verified"),
         (3, "kept"),
         (4, "views kept, the backbone kept"),
-        (5, "0 of 10 jobs ran; 0 predictions tables made"),
+        (5, "0 of 12 jobs ran; 0 predictions tables made"),
     ] {
         let tag = format!("[{k}/6]");
         assert!(
@@ -160,18 +160,21 @@ fn reproduce_makes_every_output_and_a_second_run_skips_every_step() {
             "step {k} not skipped:\n{log}"
         );
     }
-    // Step 5's jobs: two seeds' PP, SP and AP, the policy and three rollouts, each kept.
+    // Step 5's jobs: two seeds' PP, SP and AP, the policy and three rollouts, the untrained
+    // policy and its test rollout, each kept.
     let jobs: Vec<&str> = log
         .lines()
         .filter(|l| l.contains("[5/6] ") && l.contains(": kept in "))
         .collect();
-    assert_eq!(jobs.len(), 10, "{log}");
+    assert_eq!(jobs.len(), 12, "{log}");
     for job in [
         "stage 1, PP seed 2019",
         "stage 1, SP seed 2020",
         "stage 3, AP seed 2020",
         "stage 2, the policy",
         "rollouts of the policy (train)",
+        "stage 2, the untrained policy (update 0)",
+        "rollouts of the untrained policy (test)",
     ] {
         assert!(
             jobs.iter().any(|l| l.contains(job)),
@@ -364,7 +367,12 @@ fn reproduce_with_the_aligned_fusion_evaluates_its_oracle_bound_apart() {
     )
     .unwrap();
     assert!(
-        reward["learned_minus"]["shortest"]["mean"].as_f64().is_some(),
+        reward["learned_minus"]["shortest"]["mean"]
+            .as_f64()
+            .is_some()
+            && reward["learned_minus"]["untrained"]["mean"]
+                .as_f64()
+                .is_some(),
         "{reward}"
     );
     std::fs::remove_dir_all(&out).ok();

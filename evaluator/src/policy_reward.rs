@@ -209,12 +209,10 @@ mod tests {
             md.contains("shortest (SP/SP)") && md.contains("+2.100"),
             "{md}"
         );
-        assert!(
-            json(&p)["learned_minus"]["SP/SP"]["mean"]
-                .as_f64()
-                .is_some()
-        );
+        let j = json(&p);
+        assert!(j["learned_minus"]["shortest"]["mean"].as_f64().is_some());
+        assert!(j["learned_minus"]["untrained"]["mean"].as_f64().is_some());
         // Without the learned paths there is nothing to report.
-        assert!(policy_reward(&rows[1..], 1, &w, &Bootstrap::default()).is_none());
+        assert!(policy_reward(&rows[1..], None, 1, &w, &Bootstrap::default()).is_none());
     }
 }

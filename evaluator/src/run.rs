@@ -215,10 +215,9 @@ pub fn parse_run(text: &str, dir: &Path, data: Option<&Path>, origin: &Path) -> 
             other_seeds: others.to_vec(),
         });
     }
-    let untrained_tables: Vec<PathBuf> = f
-        .untrained
-        .as_ref()
-        .map_or(Vec::new(), |t| t.paths().iter().map(|p| dir.join(p)).collect());
+    let untrained_tables: Vec<PathBuf> = f.untrained.as_ref().map_or(Vec::new(), |t| {
+        t.paths().iter().map(|p| dir.join(p)).collect()
+    });
     if let (Some(r0), false) = (rows.first(), untrained_tables.is_empty()) {
         let want = r0.other_seeds.len() + 1;
         if untrained_tables.len() != want {
@@ -429,7 +428,13 @@ fn untrained_scores(
         let records = read_file::<PredictionRecord>(table)?;
         protocol::check_view(RowName::SpAp, table, &records)?;
         let s = score_records(table, &records, truth)?;
-        per_seed.push(protocol::row_scores(RowName::SpAp, table, &s, truth, last_step)?);
+        per_seed.push(protocol::row_scores(
+            RowName::SpAp,
+            table,
+            &s,
+            truth,
+            last_step,
+        )?);
     }
     Ok(Some(crate::seeds::mean_over_seeds(&per_seed)?))
 }

@@ -286,20 +286,49 @@ struct Predictions {
     rows: Vec<RunRow>,
     oracle_rows: Option<Vec<RunRow>>,
     jobs: Vec<(usize, RowName, PredictOptions)>,
+    /// The SP model's tables on the untrained policy's test paths, per seed, and the jobs of
+    /// those not made yet (seed k, options).
+    untrained: (Vec<PathBuf>, Vec<(usize, PredictOptions)>),
 }
 
 /// Where the oracle bound's `rows.json`, predictions and results go, under `OUT`.
 const ORACLE_DIR: &str = "oracle";
+
+/// Which policy a job trains or rolls out: stage 2's, or its start (update 0, the same seed),
+/// whose test paths the learned ones are measured against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Policy {
+    Learned,
+    Untrained,
+}
+
+impl Policy {
+    /// Its run folder's name under `OUT/runs`.
+    fn dir(self) -> &'static str {
+        match self {
+            Policy::Learned => "policy",
+            Policy::Untrained => "policy-untrained",
+        }
+    }
+
+    /// Its rollout folder of `split` under `OUT/rollouts`.
+    fn rollout(self, split: Split) -> String {
+        match self {
+            Policy::Learned => split.name().into(),
+            Policy::Untrained => format!("{}-untrained", split.name()),
+        }
+    }
+}
 
 /// One job of step 4.
 #[derive(Debug, Clone)]
 enum Job {
     /// A perception run (PP, SP or AP) of training seed k.
     Train(TrainRun, usize),
-    /// Stage 2, once, against the first seed's SP model.
-    Policy,
-    /// The policy's paths on one split.
-    Rollout(Split),
+    /// Stage 2, once, against the first seed's SP model (or its untrained start).
+    Policy(Policy),
+    /// A policy's paths on one split.
+    Rollout(Split, Policy),
     /// One predictions table (a row of one seed), with its row's name for the log.
     Predict(Box<PredictOptions>, RowName),
 }
@@ -324,8 +353,14 @@ impl Run<'_> {
                 run.dir().to_uppercase(),
                 self.seeds.seed(*k)
             ),
-            Job::Policy => "stage 2, the policy".into(),
-            Job::Rollout(split) => format!("rollouts of the policy ({})", split.name()),
+            Job::Policy(Policy::Learned) => "stage 2, the policy".into(),
+            Job::Policy(Policy::Untrained) => "stage 2, the untrained policy (update 0)".into(),
+            Job::Rollout(split, Policy::Learned) => {
+                format!("rollouts of the policy ({})", split.name())
+            }
+            Job::Rollout(split, Policy::Untrained) => {
+                format!("rollouts of the untrained policy ({})", split.name())
+            }
             Job::Predict(p, row) => format!("predictions {} ({})", row.name(), p.out.display()),
         }
     }
@@ -347,9 +382,21 @@ impl Run<'_> {
         };
         let mut nodes = Vec::new();
         let mut pp_sp = vec![stage1(&mut nodes, 0)];
-        let policy = add(&mut nodes, Job::Policy, vec![pp_sp[0].1]);
-        let [val_roll, train_roll, test_roll] = [Split::Val, Split::Train, Split::Test]
-            .map(|split| add(&mut nodes, Job::Rollout(split), vec![policy]));
+        let policy = add(&mut nodes, Job::Policy(Policy::Learned), vec![pp_sp[0].1]);
+        let [val_roll, train_roll, test_roll] =
+            [Split::Val, Split::Train, Split::Test].map(|split| {
+                add(
+                    &mut nodes,
+                    Job::Rollout(split, Policy::Learned),
+                    vec![policy],
+                )
+            });
+        let untrained = add(&mut nodes, Job::Policy(Policy::Untrained), vec![pp_sp[0].1]);
+        let untrained_roll = add(
+            &mut nodes,
+            Job::Rollout(Split::Test, Policy::Untrained),
+            vec![untrained],
+        );
         for k in 1..n {
             pp_sp.push(stage1(&mut nodes, k));
         }
@@ -363,8 +410,13 @@ impl Run<'_> {
             rows,
             oracle_rows,
             jobs: predictions,
+            untrained: (untrained_tables, untrained_jobs),
         } = self.predictions();
         let first_prediction = nodes.len();
+        for (k, p) in untrained_jobs {
+            let after = vec![pp_sp[k].1, untrained_roll];
+            add(&mut nodes, Job::Predict(Box::new(p), RowName::SpAp), after);
+        }
         for (k, row, p) in predictions {
             let mut after = vec![match row.train_run() {
                 TrainRun::Pp => pp_sp[k].0,
@@ -414,7 +466,7 @@ impl Run<'_> {
                 pairs: None,
                 bootstrap: Default::default(),
                 reward,
-                untrained: None,
+                untrained: Some(evr_evaluator::run::Tables::Seeds(untrained_tables)),
             },
         )?;
         if let Some(rows) = oracle_rows {
@@ -441,8 +493,8 @@ impl Run<'_> {
     fn job(&self, job: &Job) -> Result<String> {
         match job {
             Job::Train(run, k) => self.perception(*run, *k),
-            Job::Policy => self.policy(),
-            Job::Rollout(split) => self.rollout(*split),
+            Job::Policy(p) => self.policy(*p),
+            Job::Rollout(split, p) => self.rollout(*split, *p),
             Job::Predict(p, _) => {
                 predict(p)?;
                 Ok("predicted".into())
@@ -497,10 +549,11 @@ impl Run<'_> {
         .into())
     }
 
-    /// Stage 2: the policy, once, against the first seed's SP model.
-    fn policy(&self) -> Result<String> {
+    /// Stage 2: the policy, once, against the first seed's SP model; the untrained one is the
+    /// same run stopped at update 0 (its start, validated once).
+    fn policy(&self, which: Policy) -> Result<String> {
         let o = self.o;
-        let policy_dir = o.run("policy");
+        let policy_dir = o.run(which.dir());
         let run = RunDir::at(&policy_dir);
         if run.is_finished() {
             return Ok("kept".into());
@@ -522,7 +575,7 @@ impl Run<'_> {
                 backend: o.renderer.backend,
                 adapter: o.renderer.adapter_filter.clone(),
                 seed: self.seeds.first,
-                updates: None,
+                updates: (which == Policy::Untrained).then_some(0),
                 train_instances: None,
                 val_instances: None,
                 checkpoint_every: 10,
@@ -533,13 +586,13 @@ impl Run<'_> {
         Ok("trained".into())
     }
 
-    /// The policy's paths for every instance of `split` (kept when the rollout's manifest
+    /// A policy's paths for every instance of `split` (kept when the rollout's manifest
     /// names the current policy).
-    fn rollout(&self, split: Split) -> Result<String> {
+    fn rollout(&self, split: Split, which: Policy) -> Result<String> {
         let o = self.o;
-        let policy_dir = o.run("policy");
+        let policy_dir = o.run(which.dir());
         let policy_sha = sha256_file(&RunDir::checkpoint_named(&policy_dir))?;
-        let dir = o.rollout_dir(split);
+        let dir = o.out.join("rollouts").join(which.rollout(split));
         let current = Manifest::load_dir(&dir)
             .ok()
             .and_then(|m| m.rollout)
@@ -623,7 +676,44 @@ impl Run<'_> {
             rows,
             oracle_rows: self.oracle.then_some(oracle_rows),
             jobs,
+            untrained: self.untrained_predictions(),
         }
+    }
+
+    /// The SP model of each seed on the untrained policy's test paths
+    /// (`predictions[-seed<s>]/untrained-sp-ap/`): the tables and the jobs not done yet.
+    fn untrained_predictions(&self) -> (Vec<PathBuf>, Vec<(usize, PredictOptions)>) {
+        let (o, data) = (self.o, &self.o.out);
+        let name = stem(Split::Test, Paths::Active, false);
+        let file = format!("{name}-00000.parquet");
+        let mut tables = Vec::new();
+        let mut jobs = Vec::new();
+        for k in 0..self.seeds.n {
+            let folder = self.seeds.predictions(k).join("untrained-sp-ap");
+            let out = data.join(&folder);
+            if !(out.join(format!("{name}.json")).is_file() && out.join(&file).is_file()) {
+                let p = PredictOptions {
+                    model: o.seed_run(TrainRun::Sp, &self.seeds, k),
+                    data: o
+                        .out
+                        .join("rollouts")
+                        .join(Policy::Untrained.rollout(Split::Test)),
+                    split: Split::Test,
+                    paths: Paths::Active,
+                    replicate_first: false,
+                    out,
+                    device: o.device,
+                    precision: o.precision,
+                    threads: self.threads(),
+                    batch: 8,
+                    instances: None,
+                    oracle_depth: false,
+                };
+                jobs.push((k, p));
+            }
+            tables.push(folder.join(&file));
+        }
+        (tables, jobs)
     }
 }
 
