@@ -130,11 +130,11 @@ pub fn markdown(p: &PolicyReward) -> String {
         w.class, w.box_iou, w.mask_iou
     );
     for (r, e) in &p.rows {
-        out += &format!("| {} | {} | {} |\n", name(*r), e.n, f(e, false));
+        out += &format!("| {} | {} | {} |\n", name(r), e.n, f(e, false));
     }
     out += "\n| learned − | n | difference |\n|---|---:|---:|\n";
     for (r, e) in &p.pairs {
-        out += &format!("| {} | {} | {} |\n", name(*r), e.n, f(e, true));
+        out += &format!("| {} | {} | {} |\n", name(r), e.n, f(e, true));
     }
     out
 }
