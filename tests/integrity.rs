@@ -1,6 +1,7 @@
 //! Readers check what they read (issue 38): one flipped byte in a dataset's episodes or
 //! instances file makes `evr train`, `evr predict` and `evr eval` fail with one line naming the
-//! file and its sha256, instead of training on, predicting or scoring different bytes.
+//! file and its sha256, instead of training on, predicting or scoring different bytes; one in a
+//! checkpoint's weights fails `evr predict` on the checkpoint's own checksum.
 use std::path::{Path, PathBuf};
 
 mod common;
@@ -115,6 +116,22 @@ fn a_flipped_byte_is_an_error_naming_the_file_for_every_reader() {
     let out = tmp("integrity-run2");
     fails_naming(&train_args(&data, &out, &["--epochs", "1"]), &episodes);
     flip_middle(&episodes);
+
+    // One byte of the model's weights (the middle of a checkpoint is tensor data): the
+    // checkpoint's own checksum refuses it (every checkpoint load reads through it).
+    flip_middle(&model);
+    let o = run(&predict(&tmp("integrity-pred4"))
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>());
+    assert!(!o.status.success(), "a changed checkpoint was accepted");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("last.safetensors") && e.contains("checksum"),
+        "{e}"
+    );
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+    flip_middle(&model);
 
     // One byte of the instances file.
     let instances = first(&data, "instances-train");

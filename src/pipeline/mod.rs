@@ -9,7 +9,10 @@
 //! where it stopped; an unfinished training run is resumed from its last checkpoint.
 //!
 //! Layout under `OUT` (the dataset directory): `views/`, `runs/{stage0,pp,sp,policy,ap}`, `rollouts/{val,test,
-//! train}`, `predictions/<row>/`, `rows.json` and `results/`. With several training seeds
+//! train}`, `predictions/<row>/`, `rows.json` and `results/`; the untrained policy (stage 2
+//! stopped at update 0) in `runs/policy-untrained`, its test paths in `rollouts/test-untrained`
+//! and the SP model's predictions on them in `predictions/untrained-sp-ap/`; with the aligned
+//! fusion, its oracle bound in `oracle/` (`rows.json`, `predictions/`, `results/`). With several training seeds
 //! (`--seeds N`, default the model config's `training.seeds`) the first seed is the manifest's
 //! and keeps these names; seed s of the others trains `runs/{pp,sp,ap}-seed<s>` and predicts
 //! into `predictions-seed<s>/<row>/`. The policy is trained once, on the first seed's SP model,

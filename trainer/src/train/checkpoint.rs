@@ -1,8 +1,10 @@
 //! Checkpoints: one safetensors file per checkpoint holding the model's variables
 //! (`model.<name>`, BatchNorm statistics included), the optimiser's buffers (SGD momentum
 //! `sgd.momentum.<name>`, RMSProp `rmsprop.square_avg.<name>`, …) and the position in training
-//! (`state.*` scalars). Written to a
-//! `.tmp` file and renamed, so a kill leaves the previous checkpoint intact.
+//! (`state.*` scalars), and its own checksum (`state.sha256`: sha256 over every other tensor's
+//! name, shape, kind and bytes in name order), checked on load so that a flipped weight byte is
+//! an error naming the file, never other predictions. Written to a `.tmp` file and renamed, so
+//! a kill leaves the previous checkpoint intact.
 //!
 //! No random-number state is stored because training draws none from a stream that outlives a
 //! step: the loader's order is a function of (seed, epoch), stage 2 draws its actions from a
@@ -15,6 +17,27 @@ use std::path::{Path, PathBuf};
 use tch::{Kind, Tensor, nn};
 
 const MODEL_PREFIX: &str = "model.";
+
+/// The checksum tensor's name (32 bytes, u8).
+const CHECKSUM: &str = "state.sha256";
+
+/// sha256 over `named` (sorted by name): each tensor's name, shape, kind and bytes.
+fn checksum<'a>(named: impl IntoIterator<Item = (&'a String, &'a Tensor)>) -> Result<Vec<u8>> {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    for (name, t) in named {
+        h.update(name.as_bytes());
+        h.update(format!("{:?}{:?}", t.size(), t.kind()).as_bytes());
+        let flat = t.contiguous().reshape([-1]);
+        let bytes = if flat.kind() == Kind::Uint8 {
+            flat
+        } else {
+            flat.view_dtype(Kind::Uint8)
+        };
+        h.update(Vec::<u8>::try_from(&bytes)?);
+    }
+    Ok(h.finalize().to_vec())
+}
 
 /// Where training stands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,6 +122,8 @@ pub fn save(
         Tensor::from_slice(&[pos.best_score]),
     ));
     named.sort_by(|a, b| a.0.cmp(&b.0));
+    let sum = checksum(named.iter().map(|(k, v)| (k, v)))?;
+    named.push((CHECKSUM.into(), Tensor::from_slice(&sum)));
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| ckpt_err(dir, e))?;
     }
@@ -112,10 +137,23 @@ fn read(path: &Path) -> Result<HashMap<String, Tensor>> {
     if !path.is_file() {
         return Err(ckpt_err(path, "no such checkpoint file"));
     }
-    Ok(Tensor::read_safetensors(path)
+    let t: HashMap<String, Tensor> = Tensor::read_safetensors(path)
         .map_err(|e| ckpt_err(path, e))?
         .into_iter()
-        .collect())
+        .collect();
+    // Checkpoints written before the checksum existed are read as they are.
+    if let Some(stored) = t.get(CHECKSUM) {
+        let mut rest: Vec<(&String, &Tensor)> = t.iter().filter(|(k, _)| *k != CHECKSUM).collect();
+        rest.sort_by(|a, b| a.0.cmp(b.0));
+        if Vec::<u8>::try_from(stored)? != checksum(rest)? {
+            return Err(ckpt_err(
+                path,
+                "its tensors do not match its own checksum (state.sha256): the file changed \
+                 after it was written",
+            ));
+        }
+    }
+    Ok(t)
 }
 
 /// Loads the model variables of `path` into `vs` (every variable must be present with its
