@@ -145,3 +145,59 @@ fn a_flipped_byte_is_an_error_naming_the_file_for_every_reader() {
         std::fs::remove_dir_all(d).ok();
     }
 }
+
+/// `--out` is the project's alone: `evr rollout` and `evr browse` refuse a folder holding a
+/// user's file (left as it was) with one line naming it, and take a new folder, which they mark.
+#[test]
+fn rollout_and_browse_never_write_into_a_users_folder() {
+    let user = tmp("integrity-user");
+    std::fs::create_dir_all(&user).unwrap();
+    std::fs::write(user.join("README.md"), "my notes").unwrap();
+    let refused = |args: &[&str]| {
+        let o = run(args);
+        assert!(
+            !o.status.success(),
+            "evr {args:?} wrote into a user's folder"
+        );
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains("integrity-user") && e.contains("did not write"),
+            "{e}"
+        );
+        assert_eq!(e.trim().lines().count(), 1, "{e}");
+        assert_eq!(
+            std::fs::read_to_string(user.join("README.md")).unwrap(),
+            "my notes"
+        );
+        assert_eq!(std::fs::read_dir(&user).unwrap().count(), 1);
+    };
+    // The policy is not even loaded: the folder is checked first.
+    refused(&[
+        "rollout",
+        "--policy",
+        "no-such-policy",
+        "--data",
+        s(fixture()),
+        "--split",
+        "test",
+        "--out",
+        s(&user),
+    ]);
+    refused(&["browse", s(fixture()), "--out", s(&user)]);
+    // A new folder is taken and marked; a second site into it is the browser's own.
+    let site = tmp("integrity-site");
+    let args = [
+        "browse",
+        s(fixture()),
+        "--out",
+        s(&site),
+        "--instances",
+        "1",
+    ];
+    ok(&args);
+    assert!(site.join(".evr-browse").is_file());
+    ok(&args);
+    for d in [user, site] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}

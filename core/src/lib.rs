@@ -28,6 +28,7 @@ pub mod categories;
 pub mod dense;
 pub mod error;
 pub mod mask;
+pub mod out_dir;
 pub mod pose;
 pub mod profile;
 pub mod progress;

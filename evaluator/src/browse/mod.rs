@@ -94,6 +94,9 @@ struct Run {
     rollout: Option<Manifest>,
 }
 
+/// The file that marks a folder as `evr browse`'s site.
+pub const SITE_MARKER: &str = ".evr-browse";
+
 /// Writes the site of `o.data` (and `o.run`) into `o.out`; `progress` sees each phase.
 pub fn write_site(o: &BrowseOptions, progress: &dyn Progress) -> Result<SiteReport> {
     let manifest = Manifest::load_dir(&o.data)?;
@@ -114,7 +117,12 @@ pub fn write_site(o: &BrowseOptions, progress: &dyn Progress) -> Result<SiteRepo
         .filter(|s| selected.iter().any(|r| r.split == *s))
         .collect();
     let run = o.run.as_deref().map(|d| open_run(d, &o.data)).transpose()?;
+    // The folder is the browser's alone: new, empty, marked, or an earlier site.
+    evr_core::out_dir::check(&o.out, SITE_MARKER, "browse", |d| {
+        d.join("index.html").is_file() && d.join("inst").is_dir()
+    })?;
     let site = Site::new(&o.out);
+    site.write(SITE_MARKER, b"written by evr browse\n", site::Kind::Other)?;
 
     // Frames and masks of every path of the selected instances.
     let mut sources = vec![(o.data.clone(), &manifest)];

@@ -77,9 +77,16 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
     }
 }
 
+/// The file that marks a folder as `evr rollout`'s output.
+pub const ROLLOUT_MARKER: &str = ".evr-rollout";
+
 /// Rolls out the policy on every instance of the split.
 pub fn rollout(o: &RolloutOptions) -> Result<RolloutReport> {
     let started = Instant::now();
+    // The folder is the rollout's alone: new, empty, marked, or an earlier rollout (checked
+    // before anything is loaded, claimed once the inputs are known to be good).
+    let earlier = |d: &Path| Manifest::load_dir(d).is_ok_and(|m| m.rollout.is_some());
+    evr_core::out_dir::check(&o.out, ROLLOUT_MARKER, "rollout", earlier)?;
     let device = o.device.device()?;
     if o.threads > 0 {
         tch::set_num_threads(o.threads as i32);
@@ -102,7 +109,7 @@ pub fn rollout(o: &RolloutOptions) -> Result<RolloutReport> {
         device,
         o.precision,
     )?;
-    std::fs::create_dir_all(&o.out).map_err(|e| io_err(&o.out, e))?;
+    evr_core::out_dir::claim(&o.out, ROLLOUT_MARKER, "rollout", earlier)?;
 
     let mut files: Vec<FileEntry> = Vec::new();
     // The split's instance table: the source's files byte for byte, or with `instances` the
