@@ -645,22 +645,8 @@ impl Run<'_> {
                 let folder = self.seeds.predictions(k).join(row.predictions_dir());
                 let file = format!("{name}-00000.parquet");
                 let job = |out: PathBuf, oracle_depth: bool| {
-                    let done =
-                        out.join(format!("{name}.json")).is_file() && out.join(&file).is_file();
-                    (!done).then(|| PredictOptions {
-                        model: o.seed_run(row.train_run(), &self.seeds, k),
-                        data: dir.to_path_buf(),
-                        split: Split::Test,
-                        paths,
-                        replicate_first: replicate,
-                        out,
-                        device: o.device,
-                        precision: o.precision,
-                        threads: self.threads(),
-                        batch: 8,
-                        instances: None,
-                        oracle_depth,
-                    })
+                    let view = (paths, replicate, oracle_depth);
+                    self.predict_job(o.seed_run(row.train_run(), &self.seeds, k), dir, view, out)
                 };
                 jobs.extend(job(data.join(&folder), false).map(|p| (k, row, p)));
                 if self.oracle && row.moves() {
@@ -683,6 +669,35 @@ impl Run<'_> {
         }
     }
 
+    /// The test predictions of `model` on `data`'s episodes of `view` (paths, PP* replication,
+    /// oracle depth) into `out`; None when they are there already.
+    fn predict_job(
+        &self,
+        model: PathBuf,
+        data: &Path,
+        view: (Paths, bool, bool),
+        out: PathBuf,
+    ) -> Option<PredictOptions> {
+        let (paths, replicate_first, oracle_depth) = view;
+        let name = stem(Split::Test, paths, replicate_first);
+        let done = out.join(format!("{name}.json")).is_file()
+            && out.join(format!("{name}-00000.parquet")).is_file();
+        (!done).then(|| PredictOptions {
+            model,
+            data: data.to_path_buf(),
+            split: Split::Test,
+            paths,
+            replicate_first,
+            out,
+            device: self.o.device,
+            precision: self.o.precision,
+            threads: self.threads(),
+            batch: 8,
+            instances: None,
+            oracle_depth,
+        })
+    }
+
     /// The SP model of each seed on the untrained policy's test paths
     /// (`predictions[-seed<s>]/untrained-sp-ap/`): the tables and the jobs not done yet.
     fn untrained_predictions(&self) -> (Vec<PathBuf>, Vec<(usize, PredictOptions)>) {
@@ -694,24 +709,13 @@ impl Run<'_> {
         for k in 0..self.seeds.n {
             let folder = self.seeds.predictions(k).join("untrained-sp-ap");
             let out = data.join(&folder);
-            if !(out.join(format!("{name}.json")).is_file() && out.join(&file).is_file()) {
-                let p = PredictOptions {
-                    model: o.seed_run(TrainRun::Sp, &self.seeds, k),
-                    data: o
-                        .out
-                        .join("rollouts")
-                        .join(Policy::Untrained.rollout(Split::Test)),
-                    split: Split::Test,
-                    paths: Paths::Active,
-                    replicate_first: false,
-                    out,
-                    device: o.device,
-                    precision: o.precision,
-                    threads: self.threads(),
-                    batch: 8,
-                    instances: None,
-                    oracle_depth: false,
-                };
+            let roll = o
+                .out
+                .join("rollouts")
+                .join(Policy::Untrained.rollout(Split::Test));
+            let model = o.seed_run(TrainRun::Sp, &self.seeds, k);
+            let view = (Paths::Active, false, false);
+            if let Some(p) = self.predict_job(model, &roll, view, out) {
                 jobs.push((k, p));
             }
             tables.push(folder.join(&file));
