@@ -113,14 +113,14 @@ pub fn load_path_types(
 }
 
 /// Instance scores at every step 0..=`last_step` of `row`'s episodes of type `ty` (each
-/// instance's mean over those of its episodes), and how many episodes that is.
+/// instance's mean over those of its episodes); its `episodes` counts those episodes.
 pub fn typed_scores(
     row: RowName,
     scored: &[ScoredStep],
     base: &RowScores,
     types: &PathTypes,
     ty: PathType,
-) -> (RowScores, usize) {
+) -> RowScores {
     // instance → episode → step → scores, of the episodes of type `ty`.
     let mut tree: BTreeMap<&str, BTreeMap<u32, BTreeMap<u32, _>>> = BTreeMap::new();
     for s in scored {
@@ -160,15 +160,12 @@ pub fn typed_scores(
             out
         })
         .collect();
-    (
-        RowScores {
-            row,
-            predictions: base.predictions.clone(),
-            episodes,
-            steps,
-        },
+    RowScores {
+        row,
+        predictions: base.predictions.clone(),
         episodes,
-    )
+        steps,
+    }
 }
 
 /// A control over the instances with paths of one type.
@@ -195,7 +192,7 @@ pub const SPLIT_ROWS: [(RowName, RowName); 4] = [
 /// counts), and its step `step` against step 0. `typed` holds the seed-averaged typed scores
 /// of the split rows, `rows` the seed-averaged scores of every row.
 pub fn typed_controls(
-    typed: &BTreeMap<(RowName, PathType), (RowScores, usize)>,
+    typed: &BTreeMap<(RowName, PathType), RowScores>,
     rows: &[RowScores],
     step: u32,
     bs: &Bootstrap,
@@ -204,7 +201,7 @@ pub fn typed_controls(
     let mut out = Vec::new();
     for ty in PathType::ALL {
         for (a, b) in SPLIT_ROWS {
-            let (Some((sa, episodes)), Some(rb)) = (typed.get(&(a, ty)), find(b)) else {
+            let (Some(sa), Some(rb)) = (typed.get(&(a, ty)), find(b)) else {
                 continue;
             };
             let t = step as usize;
@@ -213,7 +210,7 @@ pub fn typed_controls(
                 let (instances, cells) = paired_cells(x, y, &label, bs);
                 out.push(TypedControl {
                     path_type: ty,
-                    episodes: *episodes,
+                    episodes: sa.episodes,
                     control: ControlResult {
                         kind,
                         instances,

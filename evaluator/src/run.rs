@@ -305,7 +305,7 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
     // The episodes' path types of the split rows, loaded once per source (dataset, rollout).
     let mut types = PathTypes::new();
     let mut typed_sources: Vec<PathBuf> = Vec::new();
-    let mut typed_per_seed: BTreeMap<(RowName, PathType), Vec<(protocol::RowScores, usize)>> =
+    let mut typed_per_seed: BTreeMap<(RowName, PathType), Vec<protocol::RowScores>> =
         BTreeMap::new();
     for r in &spec.rows {
         let mut confusion = crate::confusion::Confusion::default();
@@ -386,9 +386,8 @@ pub fn evaluate(spec: &RunSpec, step: Option<u32>) -> Result<Computed> {
         .transpose()?;
     let mut typed = BTreeMap::new();
     for (key, seeds) in typed_per_seed {
-        let episodes = seeds.first().map_or(0, |s| s.1);
-        let scores: Vec<_> = seeds.into_iter().map(|s| s.0).collect();
-        typed.insert(key, (crate::seeds::mean_over_seeds(&scores)?, episodes));
+        // The seed mean keeps the first seed's episode count (every seed has the same paths).
+        typed.insert(key, crate::seeds::mean_over_seeds(&seeds)?);
     }
     let typed_controls =
         path_types::typed_controls(&typed, &row_scores, evaluation.step, &spec.bootstrap);
