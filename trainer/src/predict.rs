@@ -68,7 +68,7 @@ pub struct PredictReport {
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub oracle_depth: bool,
     /// The aligned fusion's depth estimate against the truth: mean |d̂ − d| / d over the
-    /// episodes (absent for the paper's fusion).
+    /// episodes (absent for the paper's fusion and with `--oracle-depth`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub depth_abs_rel: Option<f64>,
     /// Episodes predicted.
@@ -157,12 +157,6 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
     for batch in loader.epoch(0, 0) {
         let batch = batch?;
         let frames = batch.input_frames(&cfg.input, device)?;
-        if let Some(d) = model.estimate_depth(&frames.select(1, 0), &batch.b0)? {
-            let truth = batch.targets.depth.to_device(d.device());
-            let rel = ((d - &truth).abs() / &truth).sum(tch::Kind::Double);
-            depth_err += rel.double_value(&[]);
-            depth_n += batch.len();
-        }
         let preds = if opts.replicate_first {
             // Every step shows frame 0: its backbone pass is shared by the steps.
             let steps = frames.size()[1];
@@ -171,6 +165,16 @@ pub fn predict(opts: &PredictOptions) -> Result<PredictReport> {
             let oracle = opts.oracle_depth.then_some(&batch.targets.depth);
             model.predict_sequence(&frames, &batch.motion, &batch.b0, oracle)?
         };
+        // The depth the episodes were warped at is the estimate unless the oracle gave it.
+        if let (Some(d), false) = (
+            preds.first().and_then(|p| p.depth.as_ref()),
+            opts.oracle_depth,
+        ) {
+            let truth = batch.targets.depth.to_device(d.device());
+            let rel = ((d - &truth).abs() / &truth).sum(tch::Kind::Double);
+            depth_err += rel.double_value(&[]);
+            depth_n += batch.len();
+        }
         let gt = Vec::<i64>::try_from(&batch.targets.class)?;
         let last = preds.len().saturating_sub(1);
         for (t, p) in preds.iter().enumerate() {

@@ -75,26 +75,6 @@ impl FusionConfig {
     pub fn is_paper(&self) -> bool {
         matches!(self, FusionConfig::Paper)
     }
-
-    /// Checks that `camera` (a dataset's) is the one an aligned model was built for.
-    pub fn check_camera(&self, hfov_deg: f32, height_m: f32) -> std::result::Result<(), String> {
-        match *self {
-            FusionConfig::Paper => Ok(()),
-            FusionConfig::Aligned {
-                hfov_deg: h,
-                camera_height_m: c,
-                ..
-            } => {
-                if (h - f64::from(hfov_deg)).abs() > 1e-3 || (c - f64::from(height_m)).abs() > 1e-3
-                {
-                    return Err(format!(
-                        "the aligned fusion was built for a {h}° camera {c} m high, the data's is {hfov_deg}° at {height_m} m"
-                    ));
-                }
-                Ok(())
-            }
-        }
-    }
 }
 
 /// Normalisation layers of the ResNet trunk and head.
@@ -344,6 +324,41 @@ impl ModelConfig {
         let cfg: ModelConfig = serde_json::from_str(text).map_err(|e| e.to_string())?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// Checks that a dataset's `camera` is the one the fusion assumes (the paper's takes any;
+    /// the aligned one needs its field of view and height, and the images' aspect on the model
+    /// input, since it takes the input's pixels as square).
+    pub fn check_camera(&self, camera: &evr_core::camera::CameraConfig) -> Result<()> {
+        let FusionConfig::Aligned {
+            hfov_deg,
+            camera_height_m,
+            ..
+        } = self.fusion
+        else {
+            return Ok(());
+        };
+        let (h, c) = (f64::from(camera.hfov_deg), f64::from(camera.height_m));
+        let message = if (hfov_deg - h).abs() > 1e-3 || (camera_height_m - c).abs() > 1e-3 {
+            format!(
+                "the aligned fusion was built for a {hfov_deg}° camera {camera_height_m} m high, \
+                 the data's is {h}° at {c} m"
+            )
+        } else {
+            let image = f64::from(camera.width) / f64::from(camera.height);
+            let input = self.input.width as f64 / self.input.height as f64;
+            if (image / input - 1.0).abs() <= 0.01 {
+                return Ok(());
+            }
+            format!(
+                "the aligned fusion needs the input's aspect ({}x{}) to be the images' ({}x{})",
+                self.input.width, self.input.height, camera.width, camera.height
+            )
+        };
+        Err(Error::InvalidConfig {
+            config: "model",
+            message,
+        })
     }
 
     /// Checks value ranges; returns `field: why` on the first bad one.

@@ -106,6 +106,9 @@ pub struct Prediction {
     /// Amodal mask probabilities [B,M,M] in `amodal_box` coordinates (predicted class's
     /// channel); [`masks::paste_masks`] puts them on the canvas.
     pub mask_probs: Tensor,
+    /// The aligned fusion's depth of the target plane [B] (metres) the episode is warped at:
+    /// the depth head's estimate from frame 0, or the depth given (None: the paper's fusion).
+    pub depth: Option<Tensor>,
 }
 
 /// A prediction at the resolution of the shards' images, for the evaluator.
@@ -409,7 +412,7 @@ impl TemporalMaskRcnn {
         // The network in the run's precision; the losses in fp32 whatever it is.
         let (out, log_depth) = self.precision.run(dev, || -> Result<_> {
             let c4 = c4();
-            let (input, log_depth) = self.gru_inputs(&c4, b, steps, motion, &b0, None)?;
+            let (input, log_depth) = self.gru_inputs(&c4, b, steps, motion, &b0)?;
             let cs = input.size();
             let fused = self.gru.seq(&input.view([b, steps, cs[1], cs[2], cs[3]]));
             let fused =
@@ -442,8 +445,8 @@ impl TemporalMaskRcnn {
 
     /// The conv-GRU's inputs [B·S,C,h,w] of B episodes of S steps from their C4 maps
     /// [B·S,C4,h,w]: the maps themselves (the paper's fusion), or each warped into its frame
-    /// 0's coordinates ([`align::warp`]) at the depth `depth` [B] gives or, without it, at the
-    /// depth head's estimate from frame 0 — returned as log depth [B] for its loss.
+    /// 0's coordinates ([`align::warp`]) at the depth head's (detached) estimate from frame 0,
+    /// which comes back as log depth [B] for its loss.
     fn gru_inputs(
         &self,
         c4: &Tensor,
@@ -451,25 +454,25 @@ impl TemporalMaskRcnn {
         steps: i64,
         motion: &Tensor,
         b0: &Tensor,
-        depth: Option<&Tensor>,
     ) -> Result<(Tensor, Option<Tensor>)> {
         let Some(a) = &self.aligned else {
             return Ok((c4.shallow_clone(), None));
         };
-        let (d, log_depth) = match depth {
-            Some(d) => (d.to_device(self.device).to_kind(Kind::Float), None),
-            None => {
-                let cs = c4.size();
-                let first = c4.view([b, steps, cs[1], cs[2], cs[3]]).select(1, 0);
-                let ld = self.log_depth(a, &first, b0)?;
-                (ld.detach().to_kind(Kind::Float).exp(), Some(ld))
-            }
-        };
-        let d = d.repeat_interleave_self_int(steps, 0, None::<i64>);
+        let cs = c4.size();
+        let first = c4.view([b, steps, cs[1], cs[2], cs[3]]).select(1, 0);
+        let log_depth = self.log_depth(a, &first, b0)?;
+        let d = log_depth
+            .detach()
+            .to_kind(Kind::Float)
+            .exp()
+            .repeat_interleave_self_int(steps, 0, None::<i64>);
         let m = motion
             .to_device(self.device)
             .reshape([b * steps, MOTION_DIMS]);
-        Ok((align::warp(c4, &m, &d, &a.k, C4_STRIDE, a.up), log_depth))
+        Ok((
+            align::warp(c4, &m, &d, &a.k, C4_STRIDE, a.up),
+            Some(log_depth),
+        ))
     }
 
     /// The depth head's log depth [B] of the targets in `b0` [B,4] from frame 0's C4 maps.
@@ -495,28 +498,10 @@ impl TemporalMaskRcnn {
         self.aligned.is_some()
     }
 
-    /// Checks that a dataset's camera (field of view, height, image aspect) is the one the
-    /// model's fusion assumes; the paper's fusion takes any.
+    /// Checks that a dataset's camera is the one the model's fusion assumes
+    /// ([`ModelConfig::check_camera`]).
     pub fn check_camera(&self, camera: &evr_core::camera::CameraConfig) -> Result<()> {
-        let invalid = |message: String| Error::InvalidConfig {
-            config: "model",
-            message,
-        };
-        self.cfg
-            .fusion
-            .check_camera(camera.hfov_deg, camera.height_m)
-            .map_err(invalid)?;
-        if self.aligned.is_some() {
-            let image = f64::from(camera.width) / f64::from(camera.height);
-            let input = self.cfg.input.width as f64 / self.cfg.input.height as f64;
-            if (image / input - 1.0).abs() > 0.01 {
-                return Err(invalid(format!(
-                    "the aligned fusion needs the input's aspect ({}x{}) to be the images' ({}x{})",
-                    self.cfg.input.width, self.cfg.input.height, camera.width, camera.height
-                )));
-            }
-        }
-        Ok(())
+        self.cfg.check_camera(camera)
     }
 
     /// The shapes and classes of a batch's boxes and targets for `b` episodes of `steps` frames.
@@ -613,6 +598,7 @@ impl TemporalMaskRcnn {
                 class_probs: p.class_probs.to_kind(Kind::Float),
                 amodal_box: p.amodal_box.to_kind(Kind::Float),
                 mask_probs: p.mask_probs.to_kind(Kind::Float),
+                depth: p.depth.map(|d| d.to_kind(Kind::Float)),
             },
         )
     }
@@ -673,12 +659,13 @@ impl TemporalMaskRcnn {
             State {
                 hidden,
                 steps: state.steps + 1,
-                depth,
+                depth: depth.as_ref().map(Tensor::shallow_clone),
             },
             Prediction {
                 class_probs,
                 amodal_box,
                 mask_probs,
+                depth,
             },
         ))
     }
@@ -710,21 +697,6 @@ impl TemporalMaskRcnn {
             out.push(p);
         }
         Ok(out)
-    }
-
-    /// The aligned fusion's estimate of the targets' depth [B] (metres) in frames [B,3,H,W]
-    /// from b_0 [B,4]; None for the paper's fusion.
-    pub fn estimate_depth(&self, frame: &Tensor, b0: &Tensor) -> Result<Option<Tensor>> {
-        let Some(a) = &self.aligned else {
-            return Ok(None);
-        };
-        self.check_frames("frame", frame, 1)?;
-        Self::check_boxes("b0", b0, frame.size()[0])?;
-        let b0 = b0.to_device(self.device).to_kind(Kind::Float);
-        let d = self.precision.run(self.device, || -> Result<Tensor> {
-            Ok(self.log_depth(a, &self.features(frame), &b0)?.exp())
-        })??;
-        Ok(Some(d.to_kind(Kind::Float)))
     }
 
     /// [`TemporalMaskRcnn::predict_sequence`] on one frame [B,3,H,W] shown `steps` times (the
@@ -1054,11 +1026,12 @@ mod tests {
                     .allclose(&other[2].mask_probs, 1e-5, 1e-5, false)
             );
         }
-        let est = model
-            .estimate_depth(&frames.select(1, 0), &b0)
-            .unwrap()
-            .unwrap();
+        // Every step reports the depth it warped at: the estimate, or the oracle's.
+        let est = preds[0].depth.as_ref().expect("the aligned fusion's depth");
         assert_eq!(est.size(), vec![2]);
+        assert!(preds[2].depth.as_ref().unwrap().equal(est));
+        assert!(oracle[1].depth.as_ref().unwrap().equal(&far));
+        assert!(still[0].depth.as_ref().unwrap().equal(est));
         // Wrong motion shapes are errors naming it.
         let e = model
             .forward_train(&frames, &moving(2, 2), &b0, &targets, true)

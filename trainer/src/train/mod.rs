@@ -158,12 +158,13 @@ pub fn train(opts: &TrainOptions, progress: bool) -> Result<TrainReport> {
 /// Checks that the dataset in `data` was rendered with the camera `cfg`'s fusion assumes.
 fn check_camera(cfg: &ModelConfig, data: &Path) -> Result<()> {
     let camera = evr_core::shards::Manifest::load_dir(data)?.profile.camera;
-    cfg.fusion
-        .check_camera(camera.hfov_deg, camera.height_m)
-        .map_err(|message| Error::InvalidConfig {
-            config: "model",
+    cfg.check_camera(&camera).map_err(|e| match e {
+        Error::InvalidConfig { config, message } => Error::InvalidConfig {
+            config,
             message: format!("{message} ({})", data.display()),
-        })
+        },
+        e => e,
+    })
 }
 
 /// Continues the run in `dir` from its last checkpoint (or starts it if it has none yet).
@@ -198,12 +199,7 @@ fn loader_for(
         (&opts.val_data, opts.val_instances)
     };
     let mut index = EpisodeIndex::open(dir, split, View::of(paths))?;
-    cfg.fusion
-        .check_camera(index.camera.hfov_deg, index.camera.height_m)
-        .map_err(|message| Error::InvalidConfig {
-            config: "model",
-            message,
-        })?;
+    cfg.check_camera(&index.camera)?;
     if let Some(n) = instances {
         index.truncate_instances(n);
     }

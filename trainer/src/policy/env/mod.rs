@@ -116,13 +116,7 @@ impl VecEnv {
     /// [`crate::model::TemporalMaskRcnn`] built from `cfg`) are copied into one model per worker.
     pub fn new(opts: EnvOptions, vs: &nn::VarStore, cfg: &ModelConfig) -> Result<VecEnv> {
         let n_workers = opts.workers.max(1);
-        let cam = &opts.profile.camera;
-        cfg.fusion
-            .check_camera(cam.hfov_deg, cam.height_m)
-            .map_err(|message| Error::InvalidConfig {
-                config: "model",
-                message,
-            })?;
+        cfg.check_camera(&opts.profile.camera)?;
         let workers = (0..n_workers)
             .map(|_| Worker::new(&opts, vs, cfg))
             .collect::<Result<Vec<_>>>()?;
